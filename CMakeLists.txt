@@ -1,0 +1,73 @@
+# morphd: one morphology-aware diffusion locomotion policy served to a fleet of quadrupeds.
+cmake_minimum_required(VERSION 3.25)
+project(morphd VERSION 0.1.0 LANGUAGES CXX)
+
+# --- Options (all prefixed MORPHD_) -------------------------------------------------------
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(_morphd_top_level ON)
+else()
+  set(_morphd_top_level OFF)
+endif()
+option(MORPHD_BUILD_TESTS "Build the unit and end-to-end tests" ${_morphd_top_level})
+option(MORPHD_WERROR "Treat compiler warnings as errors" OFF)
+set(MORPHD_SANITIZE "" CACHE STRING "Sanitizer build: '' (none), 'address' (address+undefined) or 'thread'")
+set_property(CACHE MORPHD_SANITIZE PROPERTY STRINGS "" address thread)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(MorphdHelpers)
+
+# --- Dependencies: Debian packages only, never downloaded ---------------------------------
+find_package(Threads REQUIRED)
+find_package(Protobuf 3.21 REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+find_package(Simbody 3.7 REQUIRED CONFIG)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(sodium REQUIRED IMPORTED_TARGET libsodium)
+# Standalone Asio (libasio-dev) is header only.
+find_path(MORPHD_ASIO_INCLUDE_DIR asio.hpp REQUIRED)
+add_library(morphd_asio INTERFACE)
+target_include_directories(morphd_asio SYSTEM INTERFACE ${MORPHD_ASIO_INCLUDE_DIR})
+target_compile_definitions(morphd_asio INTERFACE ASIO_STANDALONE ASIO_NO_DEPRECATED)
+target_link_libraries(morphd_asio INTERFACE Threads::Threads)
+add_library(morphd::asio ALIAS morphd_asio)
+# Simbody's imported targets carry no namespace; give them one interface target.
+add_library(morphd_simbody INTERFACE)
+target_include_directories(morphd_simbody SYSTEM INTERFACE ${Simbody_INCLUDE_DIR})
+target_link_libraries(morphd_simbody INTERFACE ${Simbody_LIBRARIES})
+add_library(morphd::simbody ALIAS morphd_simbody)
+
+# Source revision, baked into model files and `morphd version`.
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE MORPHD_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT MORPHD_GIT_REVISION)
+  set(MORPHD_GIT_REVISION "unknown")
+endif()
+
+# --- The tree, in dependency order: proto -> models -> server / clients -> sim -------------
+add_subdirectory(proto)
+add_subdirectory(models)
+add_subdirectory(server)
+add_subdirectory(clients)
+add_subdirectory(sim)
+
+if(MORPHD_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+
+# Thin robot-side targets must never pull in Simbody or the trainer.
+morphd_check_thin_targets()

@@ -1,0 +1,8 @@
+# Robot-side client library and daemons. Every target here is THIN: it may use proto/, Asio and
+# spdlog, and the build fails if it would link Simbody or the trainer (cmake/MorphdHelpers.cmake).
+
+# Self-check of the rule above (tests/CMakeLists.txt configures with this on and expects failure).
+if(MORPHD_THIN_PROBE)
+  morphd_library(thin_probe THIN SOURCES ${PROJECT_SOURCE_DIR}/proto/robot.cc
+    DEPS morphd::proto morphd::simbody)
+endif()

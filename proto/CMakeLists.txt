@@ -1,0 +1,19 @@
+# The root of the dependency graph: wire and file messages, their codec helpers, and the few
+# conventions everything shares (joint order, observation layout, gaits, config files, logging).
+set(MORPHD_PROTOS
+  ${CMAKE_CURRENT_SOURCE_DIR}/config.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/robot.proto
+)
+configure_file(version.h.in ${PROJECT_BINARY_DIR}/proto/version.h @ONLY)
+
+morphd_library(proto THIN
+  SOURCES ${MORPHD_PROTOS} textproto.cc logging.cc robot.cc
+  DEPS protobuf::libprotobuf spdlog::spdlog Threads::Threads
+)
+protobuf_generate(TARGET morphd_proto LANGUAGE cpp
+  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+  PROTOC_OUT_DIR ${PROJECT_BINARY_DIR}/proto)
+# .proto files import each other by bare name ("robot.proto"); C++ includes "proto/robot.pb.h".
+# Generated code is not ours to warn about.
+set_source_files_properties(${PROJECT_BINARY_DIR}/proto/config.pb.cc ${PROJECT_BINARY_DIR}/proto/robot.pb.cc
+  PROPERTIES COMPILE_OPTIONS "-w")

@@ -1,0 +1,24 @@
+// The `morphd` command line: one binary, one verb per job. Each module exposes a function that
+// returns its verbs; sim/cli/main.cc lists them. A verb gets its arguments after the verb name
+// and returns the process exit code (0 ok, 1 failure, 2 bad usage).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace morphd::cli {
+
+struct Verb {
+  std::string name;     // "serve"
+  std::string summary;  // one line for `morphd --help`
+  std::function<int(const std::vector<std::string>& args)> run;
+};
+
+inline bool WantsHelp(const std::vector<std::string>& args) {
+  for (const auto& a : args)
+    if (a == "--help" || a == "-h") return true;
+  return false;
+}
+
+}  // namespace morphd::cli

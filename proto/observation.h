@@ -1,0 +1,103 @@
+// The observation layout: which values, in which order and units, the policy sees. The
+// simulator, the dataset collector, the clients and the policy all build it with this code.
+// Its version travels in the session set-up; bump kLayoutVersion on any change.
+//
+// One history step (kStepDim = 51 floats), at control tick t:
+//   [ 0,  3) projected gravity in the trunk frame (unit vector; (0,0,-1) when level)
+//   [ 3, 15) joint velocities, rad/s, joint order of proto/joints.h
+//   [15, 27) joint positions minus the robot's default posture, rad
+//   [27, 39) the action applied at tick t-1 (a_{t-1}), rad relative to the default posture
+//   [39, 51) the action applied at tick t-2 (a_{t-2})
+// The history is kHistoryLength = 4 steps, oldest first: [s_{t-3}, s_{t-2}, s_{t-1}, s_t].
+// An action is 12 joint targets in rad relative to the default posture (no scaling).
+#pragma once
+
+#include <array>
+#include <cstring>
+#include <span>
+
+#include "proto/joints.h"
+
+namespace morphd::obs {
+
+inline constexpr int kLayoutVersion = 1;
+inline constexpr int kHistoryLength = 4;
+inline constexpr int kGravity = 0;
+inline constexpr int kJointVel = 3;
+inline constexpr int kJointPos = kJointVel + kNumJoints;
+inline constexpr int kLastAction = kJointPos + kNumJoints;
+inline constexpr int kPrevAction = kLastAction + kNumJoints;
+inline constexpr int kStepDim = kPrevAction + kNumJoints;  // 51
+inline constexpr int kHistoryDim = kHistoryLength * kStepDim;  // 204
+inline constexpr int kActionDim = kNumJoints;  // 12
+inline constexpr int kProfileDim = 9;          // Table I, order of proto RobotProfile
+inline constexpr int kCommandDim = 3;          // vx (m/s), vy (m/s), wz (rad/s), trunk frame
+inline constexpr int kGaitDim = 3;             // theta = (phase, offset, bound)
+static_assert(kStepDim == 51 && kHistoryDim == 204);
+
+using Action = std::array<float, kActionDim>;
+
+// Everything the policy is conditioned on for one robot at one tick (physical units).
+struct PolicyInput {
+  std::array<float, kHistoryDim> history{};
+  std::array<float, kProfileDim> profile{};
+  std::array<float, kCommandDim> command{};
+  std::array<float, kGaitDim> gait{};
+};
+
+// What a robot measures at one tick, before it becomes a history step.
+struct StepState {
+  std::array<float, 3> gravity{0.f, 0.f, -1.f};  // projected gravity, trunk frame
+  std::array<float, kNumJoints> joint_vel{};     // rad/s
+  std::array<float, kNumJoints> joint_pos_rel{}; // rad, position minus default posture
+};
+
+// Keeps the rolling 4-step history and the last two actions. Not thread-safe; one per robot.
+// Per tick: Push(state) -> Write(history) -> policy -> RecordAction(action).
+class HistoryBuilder {
+ public:
+  // Fills every slot with `state` and zero actions (the start of an episode or a session).
+  void Reset(const StepState& state) {
+    last_.fill(0.f);
+    prev_.fill(0.f);
+    StepState s = state;
+    for (int i = 0; i < kHistoryLength; ++i) WriteStep(s, steps_[i]);
+    filled_ = true;
+  }
+  // Appends the state measured at this tick (with the two most recent actions).
+  void Push(const StepState& state) {
+    if (!filled_) {
+      Reset(state);
+      return;
+    }
+    for (int i = 0; i + 1 < kHistoryLength; ++i) steps_[i] = steps_[i + 1];
+    WriteStep(state, steps_[kHistoryLength - 1]);
+  }
+  // Records the action applied at this tick; it appears in the next Push.
+  void RecordAction(std::span<const float, kActionDim> action) {
+    prev_ = last_;
+    std::memcpy(last_.data(), action.data(), sizeof(float) * kActionDim);
+  }
+  // Writes the history, oldest first (kHistoryDim floats).
+  void Write(std::span<float, kHistoryDim> out) const {
+    for (int i = 0; i < kHistoryLength; ++i)
+      std::memcpy(out.data() + i * kStepDim, steps_[i].data(), sizeof(float) * kStepDim);
+  }
+  const Action& last_action() const { return last_; }
+
+ private:
+  void WriteStep(const StepState& s, std::array<float, kStepDim>& out) const {
+    std::memcpy(out.data() + kGravity, s.gravity.data(), sizeof(float) * 3);
+    std::memcpy(out.data() + kJointVel, s.joint_vel.data(), sizeof(float) * kNumJoints);
+    std::memcpy(out.data() + kJointPos, s.joint_pos_rel.data(), sizeof(float) * kNumJoints);
+    std::memcpy(out.data() + kLastAction, last_.data(), sizeof(float) * kNumJoints);
+    std::memcpy(out.data() + kPrevAction, prev_.data(), sizeof(float) * kNumJoints);
+  }
+
+  std::array<std::array<float, kStepDim>, kHistoryLength> steps_{};
+  Action last_{};  // a_{t-1}
+  Action prev_{};  // a_{t-2}
+  bool filled_ = false;
+};
+
+}  // namespace morphd::obs

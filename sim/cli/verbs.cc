@@ -1,0 +1,57 @@
+#include "sim/cli/verbs.h"
+
+#include <google/protobuf/stubs/common.h>
+#include <spdlog/version.h>
+
+#include <Eigen/Core>
+#include <cstdio>
+
+#include "proto/observation.h"
+#include "proto/version.h"
+
+namespace morphd::cli {
+namespace {
+
+int RunVersion(const std::vector<std::string>& args) {
+  if (WantsHelp(args)) {
+    std::printf("usage: morphd version\n  Prints the version, source revision and the versions "
+                "of the libraries morphd was built with.\n");
+    return 0;
+  }
+  std::printf("morphd %s\nsource revision %s\nobservation layout v%d (%d-step history of %d, "
+              "action %d)\nprotobuf %s, Eigen %d.%d.%d, spdlog %d.%d.%d\n",
+              kVersion, kSourceRevision, obs::kLayoutVersion, obs::kHistoryLength, obs::kStepDim,
+              obs::kActionDim,
+              google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION).c_str(),
+              EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION, SPDLOG_VER_MAJOR,
+              SPDLOG_VER_MINOR, SPDLOG_VER_PATCH);
+  return 0;
+}
+
+// The end-to-end demo. It runs the most complete path that exists in the tree and says plainly
+// what it ran; each stage joins it as its module lands.
+int RunDemo(const std::vector<std::string>& args) {
+  if (WantsHelp(args)) {
+    std::printf("usage: morphd demo\n  Runs the most complete end-to-end path that exists and "
+                "says what it ran.\n");
+    return 0;
+  }
+  std::printf("morphd demo: stages available in this build\n");
+  std::printf("  [ran]     observation layout v%d: %d-step history x %d values, %d actions\n",
+              obs::kLayoutVersion, obs::kHistoryLength, obs::kStepDim, obs::kActionDim);
+  std::printf("  [missing] policy (models/), simulator (sim/), server (server/), clients "
+              "(clients/): not built yet, so nothing walks in this demo\n");
+  return 0;
+}
+
+}  // namespace
+
+std::vector<Verb> AllVerbs() {
+  std::vector<Verb> verbs;
+  // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
+  verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
+  verbs.push_back({"version", "print the version, source revision and library versions", RunVersion});
+  return verbs;
+}
+
+}  // namespace morphd::cli

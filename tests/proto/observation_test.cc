@@ -1,0 +1,65 @@
+#include "proto/observation.h"
+
+#include <gtest/gtest.h>
+
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::obs {
+namespace {
+
+using ObservationTest = testing::LogCheckedTest;
+
+StepState MakeState(float v) {
+  StepState s;
+  s.gravity = {0.f, v, -1.f};
+  s.joint_vel.fill(v);
+  s.joint_pos_rel.fill(-v);
+  return s;
+}
+
+TEST_F(ObservationTest, LayoutMatchesThePaper) {
+  EXPECT_EQ(kStepDim, 3 + 12 + 12 + 24);
+  EXPECT_EQ(kHistoryDim, 4 * 51);
+  EXPECT_EQ(kLastAction, 27);
+  EXPECT_EQ(kPrevAction, 39);
+}
+
+TEST_F(ObservationTest, HistoryRollsOldestFirstWithLastTwoActions) {
+  HistoryBuilder h;
+  h.Reset(MakeState(0.f));
+  Action a1{}, a2{};
+  a1.fill(1.f);
+  a2.fill(2.f);
+  h.Push(MakeState(1.f));
+  h.RecordAction(a1);
+  h.Push(MakeState(2.f));
+  h.RecordAction(a2);
+  h.Push(MakeState(3.f));
+  std::array<float, kHistoryDim> out{};
+  h.Write(out);
+  // Newest step is s_3, carrying a_{t-1} = a2 and a_{t-2} = a1.
+  const float* newest = out.data() + 3 * kStepDim;
+  EXPECT_EQ(newest[kGravity + 1], 3.f);
+  EXPECT_EQ(newest[kJointVel], 3.f);
+  EXPECT_EQ(newest[kJointPos + 11], -3.f);
+  EXPECT_EQ(newest[kLastAction], 2.f);
+  EXPECT_EQ(newest[kPrevAction], 1.f);
+  // The step before carries a1 and zero; the oldest is s_0 from the reset.
+  const float* prev = out.data() + 2 * kStepDim;
+  EXPECT_EQ(prev[kJointVel], 2.f);
+  EXPECT_EQ(prev[kLastAction], 1.f);
+  EXPECT_EQ(prev[kPrevAction], 0.f);
+  EXPECT_EQ(out[kJointVel], 0.f);
+  EXPECT_EQ(out[kGravity + 2], -1.f);
+}
+
+TEST_F(ObservationTest, FirstPushFillsEverySlot) {
+  HistoryBuilder h;
+  h.Push(MakeState(5.f));
+  std::array<float, kHistoryDim> out{};
+  h.Write(out);
+  for (int i = 0; i < kHistoryLength; ++i) EXPECT_EQ(out[i * kStepDim + kJointVel], 5.f);
+}
+
+}  // namespace
+}  // namespace morphd::obs
