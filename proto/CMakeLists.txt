@@ -1,9 +1,9 @@
 # The root of the dependency graph: wire and file messages, their codec helpers, and the few
 # conventions everything shares (joint order, observation layout, gaits, config files, logging).
-set(MORPHD_PROTOS
-  ${CMAKE_CURRENT_SOURCE_DIR}/config.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/robot.proto
-)
+# Every .proto in this folder is compiled (add a file, re-run cmake).
+file(GLOB MORPHD_PROTOS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.proto)
+list(TRANSFORM MORPHD_PROTOS REPLACE "^${CMAKE_CURRENT_SOURCE_DIR}/(.*)\\.proto$"
+     "${PROJECT_BINARY_DIR}/proto/\\1.pb.cc" OUTPUT_VARIABLE MORPHD_PROTO_SOURCES)
 configure_file(version.h.in ${PROJECT_BINARY_DIR}/proto/version.h @ONLY)
 
 morphd_library(proto THIN
@@ -15,5 +15,4 @@ protobuf_generate(TARGET morphd_proto LANGUAGE cpp
   PROTOC_OUT_DIR ${PROJECT_BINARY_DIR}/proto)
 # .proto files import each other by bare name ("robot.proto"); C++ includes "proto/robot.pb.h".
 # Generated code is not ours to warn about.
-set_source_files_properties(${PROJECT_BINARY_DIR}/proto/config.pb.cc ${PROJECT_BINARY_DIR}/proto/robot.pb.cc
-  PROPERTIES COMPILE_OPTIONS "-w")
+set_source_files_properties(${MORPHD_PROTO_SOURCES} PROPERTIES COMPILE_OPTIONS "-w")

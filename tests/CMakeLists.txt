@@ -5,10 +5,14 @@ add_library(morphd::test_support ALIAS morphd_test_support)
 target_link_libraries(morphd_test_support PUBLIC morphd::proto GTest::gtest)
 target_include_directories(morphd_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 
-morphd_test(proto_test
-  SOURCES proto/textproto_test.cc proto/logging_test.cc proto/observation_test.cc
-          proto/robot_test.cc proto/gait_test.cc
-  DEPS morphd::proto GTest::gtest_main)
+# One CMakeLists per mirrored folder (tests/models/, tests/sim/world/, ...), each owning its tests.
+file(GLOB_RECURSE _morphd_test_dirs LIST_DIRECTORIES false CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/*/CMakeLists.txt)
+list(SORT _morphd_test_dirs)
+foreach(f ${_morphd_test_dirs})
+  get_filename_component(d ${f} DIRECTORY)
+  add_subdirectory(${d})
+endforeach()
 
 # The CLI binary itself: --help lists the verbs, unknown verbs are refused.
 add_test(NAME cli.help COMMAND morphd --help)

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstdio>
+#include <string>
 
 #include "proto/observation.h"
 #include "proto/version.h"
@@ -44,11 +45,34 @@ int RunDemo(const std::vector<std::string>& args) {
   return 0;
 }
 
+// Benchmarks, one per module: `morphd bench <target> [--json out.json]`. Each prints JSON with
+// its figures beside a baseline measured in the same run. Modules add their target here.
+std::vector<Verb> AllBenches() {
+  std::vector<Verb> benches;
+  return benches;
+}
+
+int RunBench(const std::vector<std::string>& args) {
+  const std::vector<Verb> benches = AllBenches();
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    std::printf("usage: morphd bench <target> [--json out.json] [target flags]\n\ntargets:\n");
+    for (const auto& b : benches) std::printf("  %-10s %s\n", b.name.c_str(), b.summary.c_str());
+    if (benches.empty()) std::printf("  (none in this build)\n");
+    return args.empty() ? 2 : 0;
+  }
+  for (const auto& b : benches)
+    if (b.name == args[0]) return b.run(std::vector<std::string>(args.begin() + 1, args.end()));
+  std::fprintf(stderr, "morphd bench: unknown target '%s' (morphd bench --help lists them)\n",
+               args[0].c_str());
+  return 2;
+}
+
 }  // namespace
 
 std::vector<Verb> AllVerbs() {
   std::vector<Verb> verbs;
   // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
+  verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
   verbs.push_back({"version", "print the version, source revision and library versions", RunVersion});
   return verbs;
