@@ -16,3 +16,6 @@ protobuf_generate(TARGET morphd_proto LANGUAGE cpp
 # .proto files import each other by bare name ("robot.proto"); C++ includes "proto/robot.pb.h".
 # Generated code is not ours to warn about.
 set_source_files_properties(${MORPHD_PROTO_SOURCES} PROPERTIES COMPILE_OPTIONS "-w")
+
+# The expert dataset file format (dataset_file.h): written by `morphd collect`, read by the trainer.
+morphd_library(dataset SOURCES dataset_file.cc DEPS morphd::proto)
