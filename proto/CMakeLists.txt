@@ -7,8 +7,8 @@ list(TRANSFORM MORPHD_PROTOS REPLACE "^${CMAKE_CURRENT_SOURCE_DIR}/(.*)\\.proto$
 configure_file(version.h.in ${PROJECT_BINARY_DIR}/proto/version.h @ONLY)
 
 morphd_library(proto THIN
-  SOURCES ${MORPHD_PROTOS} textproto.cc logging.cc robot.cc
-  DEPS protobuf::libprotobuf spdlog::spdlog Threads::Threads
+  SOURCES ${MORPHD_PROTOS} textproto.cc logging.cc robot.cc wire.cc
+  DEPS protobuf::libprotobuf spdlog::spdlog Threads::Threads PkgConfig::sodium
 )
 protobuf_generate(TARGET morphd_proto LANGUAGE cpp
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
