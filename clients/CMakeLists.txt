@@ -6,3 +6,13 @@ if(MORPHD_THIN_PROBE)
   morphd_library(thin_probe THIN SOURCES ${PROJECT_SOURCE_DIR}/proto/robot.cc
     DEPS morphd::proto morphd::simbody)
 endif()
+
+# Wire formats of the robots' low-level links (pure codecs, no I/O).
+morphd_library(robot_wire THIN
+  SOURCES go1_wire.cc
+  DEPS morphd::proto)
+
+# Joint-target safety and the server watchdog.
+morphd_library(safety THIN
+  SOURCES safety.cc
+  DEPS morphd::proto)
