@@ -1,0 +1,672 @@
+#include "models/policy.h"
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <stdexcept>
+
+#include "models/kernels.h"
+#include "models/layout.h"
+#include "proto/version.h"
+
+namespace morphd::models {
+namespace {
+
+using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using Vec = Eigen::VectorXf;
+using MapRowMat = Eigen::Map<const RowMat>;
+using MapVec = Eigen::Map<const Vec>;
+
+// 64-byte aligned float buffer, allocated once.
+class Buffer {
+ public:
+  Buffer() = default;
+  explicit Buffer(size_t n) : n_(n) {
+    const size_t bytes = std::max<size_t>(64, (n * sizeof(float) + 63) / 64 * 64);
+    p_ = static_cast<float*>(std::aligned_alloc(64, bytes));
+    if (!p_) throw std::bad_alloc();
+    std::memset(p_, 0, bytes);
+  }
+  Buffer(Buffer&& o) noexcept : p_(o.p_), n_(o.n_) { o.p_ = nullptr; }
+  Buffer& operator=(Buffer&& o) noexcept {
+    std::swap(p_, o.p_);
+    std::swap(n_, o.n_);
+    return *this;
+  }
+  ~Buffer() { std::free(p_); }
+  float* data() { return p_; }
+  const float* data() const { return p_; }
+  size_t size() const { return n_; }
+
+ private:
+  float* p_ = nullptr;
+  size_t n_ = 0;
+};
+
+inline float EluScalar(float x) { return x > 0.f ? x : std::expm1(x); }
+inline float Sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
+
+}  // namespace
+
+// Weights re-laid out for inference, plus the constant tables.
+struct Policy::Packed {
+  Layout L;
+  std::vector<float> params;  // flat, layout order (reference path and encoders)
+  // Normalisation.
+  std::vector<float> in_mean, in_inv_std, act_mean, act_std;
+  // First layer, condition part: width x cond_dim (row-major), and its bias.
+  RowMat w0_cond;
+  Vec b0;
+  // Time table: K x width, row k = W0_t (W_t k/K + b_t) (diffusion only).
+  RowMat time_table;
+  // Packed weights: layer 0's x part (12 -> width), then layers 1..L-1.
+  std::vector<Buffer> wp;      // wp[l]
+  std::vector<Buffer> bias;    // padded biases of layers 1..L-1 (bias[0] unused)
+  int out_pad = 16;            // padded action width
+  // DDPM per-step constants (float): 1/sqrt(alpha_k), beta_k/sqrt(1-abar_k), sqrt(beta_k).
+  std::vector<float> c_inv_sqrt_alpha, c_eps, c_sigma;
+
+  const float* P(int idx) const { return params.data() + L.tensors[idx].offset; }
+  MapRowMat M(int idx) const {
+    const auto& t = L.tensors[idx];
+    return MapRowMat(params.data() + t.offset, t.rows, t.cols);
+  }
+  MapVec V(int idx) const {
+    const auto& t = L.tensors[idx];
+    return MapVec(params.data() + t.offset, t.rows);
+  }
+};
+
+Policy::~Policy() = default;
+
+std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file) {
+  if (std::string e = ValidateModelFile(file); !e.empty()) throw ModelFileError("model: " + e);
+  auto p = std::shared_ptr<Policy>(new Policy());
+  Policy& P = *p;
+  P.schedule_ = Schedule(file.schedule());
+  P.packed_ = std::make_unique<Packed>();
+  Packed& k = *P.packed_;
+  k.L = MakeLayout(file.architecture());
+  const Layout& L = k.L;
+  k.params.resize(L.total);
+  for (size_t i = 0; i < L.tensors.size(); ++i)
+    std::copy(file.tensors(int(i)).data().begin(), file.tensors(int(i)).data().end(),
+              k.params.begin() + static_cast<std::ptrdiff_t>(L.tensors[i].offset));
+  const auto& n = file.normalization();
+  k.in_mean.assign(n.input_mean().begin(), n.input_mean().end());
+  for (float s : n.input_std()) k.in_inv_std.push_back(1.f / s);
+  k.act_mean.assign(n.action_mean().begin(), n.action_mean().end());
+  k.act_std.assign(n.action_std().begin(), n.action_std().end());
+
+  // Layer 0 split: [x | temb | cond].
+  const MapRowMat w0 = k.M(L.mlp_w[0]);
+  k.w0_cond = w0.middleCols(L.cond_col(), L.cond_dim);
+  k.b0 = k.V(L.mlp_b[0]);
+  const int K = P.schedule_.steps();
+  k.wp.resize(L.layers);
+  k.bias.resize(L.layers);
+  if (L.diffusion) {
+    k.time_table.resize(K, L.width);
+    const Vec tw = k.V(L.time_w), tb = k.V(L.time_b);
+    const RowMat w0t = w0.middleCols(L.t_col(), L.time_embed);
+    for (int t = 0; t < K; ++t) {
+      const Vec emb = tw * (static_cast<float>(t) / K) + tb;
+      k.time_table.row(t) = (w0t * emb).transpose();
+    }
+    k.wp[0] = Buffer(kernels::PackedSize(L.width, L.action_dim));
+    kernels::PackWeights(k.P(L.mlp_w[0]), L.width, L.action_dim, L.in0, k.wp[0].data());
+  }
+  for (int l = 1; l < L.layers; ++l) {
+    const int out = L.mlp_out(l), in = L.mlp_in(l);
+    k.wp[l] = Buffer(kernels::PackedSize(out, in));
+    kernels::PackWeights(k.P(L.mlp_w[l]), out, in, in, k.wp[l].data());
+    k.bias[l] = Buffer(kernels::PaddedOut(out));
+    std::memcpy(k.bias[l].data(), k.P(L.mlp_b[l]), sizeof(float) * out);
+  }
+  k.out_pad = kernels::PaddedOut(L.action_dim);
+  for (int t = 0; t < K; ++t) {
+    const Schedule& s = P.schedule_;
+    k.c_inv_sqrt_alpha.push_back(static_cast<float>(1.0 / std::sqrt(s.alpha(t))));
+    k.c_eps.push_back(static_cast<float>(s.beta(t) / std::sqrt(1.0 - s.alpha_bar(t))));
+    k.c_sigma.push_back(static_cast<float>(std::sqrt(s.beta(t))));
+  }
+  // Meta: everything but the tensor data.
+  P.meta_ = file;
+  for (auto& t : *P.meta_.mutable_tensors()) t.clear_data();
+  const std::string bytes = EncodeModelFile(file);
+  P.identity_ = file.architecture().name() + (L.diffusion ? "" : "-bc") + "-" +
+                Hex64(Fnv1a64(bytes.data(), bytes.size())).substr(0, 12);
+  return p;
+}
+
+std::shared_ptr<const Policy> Policy::LoadFile(const std::string& path) {
+  return FromModelFile(LoadModelFile(path));
+}
+
+std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitecture& arch,
+                                                   uint64_t seed) {
+  const Layout L = MakeLayout(arch);
+  std::vector<float> params(L.total);
+  InitParams(L, seed, params.data());
+  proto::ModelFile f;
+  f.set_format_version(kModelFormatVersion);
+  *f.mutable_architecture() = arch;
+  f.mutable_schedule();  // defaults
+  auto* n = f.mutable_normalization();
+  for (int i = 0; i < L.input_dim; ++i) {
+    n->add_input_mean(0.f);
+    n->add_input_std(1.f);
+  }
+  for (int i = 0; i < L.action_dim; ++i) {
+    n->add_action_mean(0.f);
+    n->add_action_std(1.f);
+  }
+  for (const TensorSpec& s : L.tensors) {
+    proto::Tensor* t = f.add_tensors();
+    t->set_name(s.name);
+    t->add_shape(s.rows);
+    if (s.cols) t->add_shape(s.cols);
+    t->mutable_data()->Add(params.begin() + static_cast<std::ptrdiff_t>(s.offset),
+                           params.begin() + static_cast<std::ptrdiff_t>(s.offset + s.size()));
+  }
+  auto* pv = f.mutable_provenance();
+  pv->set_note("random init");
+  pv->set_seed(seed);
+  pv->set_source_revision(kSourceRevision);
+  return FromModelFile(f);
+}
+
+int Policy::diffusion_steps() const { return schedule_.steps(); }
+bool Policy::is_diffusion() const { return packed_->L.diffusion; }
+std::string Policy::identity() const { return identity_; }
+const proto::ModelFile& Policy::meta() const { return meta_; }
+int64_t Policy::step_macs() const { return packed_->L.step_macs(); }
+int64_t Policy::begin_macs() const { return packed_->L.begin_macs(); }
+
+// ------------------------------------------------------------------------------------------
+// Workspace
+
+struct Workspace::Impl {
+  // Architecture it was made for.
+  int width = 0, cond_dim = 0, hidden = 0, K = 0, act = 0, out_pad = 16, layers = 0;
+  size_t n_params = 0;
+  // Per-row state.
+  Buffer x;          // max_rows x 16: the row's current sample (normalised units)
+  Buffer cond;       // max_rows x width: condition part of layer 0 (bias included)
+  std::vector<int> ts;      // max_rows x K: the row's timesteps, descending
+  std::vector<int> n_ts, pos;
+  std::vector<float> eta;
+  std::vector<uint8_t> ddim, begun;
+  std::vector<Rng> rng;
+  // Batch buffers (indexed by position in the batch).
+  std::vector<int> batch;   // row indices of this StepRows call
+  Buffer x0, c, a, b, out;  // max_rows x {16, width, width, width, 16}
+  // BeginRow scratch.
+  Vec z_in, h, gi, gh, feat;
+  // Helper threads.
+  std::vector<std::thread> pool;
+  std::mutex mu;
+  std::condition_variable cv_go, cv_done;
+  uint64_t generation = 0;
+  int pending = 0;
+  bool stop = false;
+  const Policy* job_policy = nullptr;
+  int job_rows = 0, job_chunks = 1;
+
+  void Chunk(const Policy& p, int i) {
+    const int b0 = static_cast<int>(int64_t{job_rows} * i / job_chunks);
+    const int b1 = static_cast<int>(int64_t{job_rows} * (i + 1) / job_chunks);
+    if (b1 > b0) Forward(p, b0, b1);
+  }
+  void Worker(int i) {
+    uint64_t seen = 0;
+    for (;;) {
+      std::unique_lock<std::mutex> lock(mu);
+      cv_go.wait(lock, [&] { return stop || generation != seen; });
+      if (stop) return;
+      seen = generation;
+      const Policy* p = job_policy;
+      lock.unlock();
+      Chunk(*p, i);
+      lock.lock();
+      if (--pending == 0) cv_done.notify_one();
+    }
+  }
+  void Forward(const Policy& p, int b0, int b1);
+  void Update(const Policy& p, int bi);
+};
+
+Workspace::Workspace(const Policy& policy, int max_rows, int threads)
+    : max_rows_(max_rows), threads_(threads), impl_(std::make_unique<Impl>()) {
+  if (max_rows < 1) throw std::invalid_argument("Workspace: max_rows must be >= 1");
+  if (threads < 1 || threads > 256) throw std::invalid_argument("Workspace: threads must be 1..256");
+  const auto& k = policy.packed();
+  Impl& w = *impl_;
+  w.width = k.L.width;
+  w.cond_dim = k.L.cond_dim;
+  w.hidden = k.L.hidden;
+  w.K = policy.diffusion_steps();
+  w.act = k.L.action_dim;
+  w.out_pad = k.out_pad;
+  w.layers = k.L.layers;
+  w.n_params = k.L.total;
+  const size_t R = static_cast<size_t>(max_rows);
+  w.x = Buffer(R * w.out_pad);
+  w.cond = Buffer(R * w.width);
+  w.ts.assign(R * w.K, 0);
+  w.n_ts.assign(R, 0);
+  w.pos.assign(R, 0);
+  w.eta.assign(R, 0.f);
+  w.ddim.assign(R, 0);
+  w.begun.assign(R, 0);
+  w.rng.assign(R, Rng(0));
+  w.batch.assign(R, 0);
+  w.x0 = Buffer(R * w.out_pad);
+  w.c = Buffer(R * w.width);
+  w.a = Buffer(R * w.width);
+  w.b = Buffer(R * w.width);
+  w.out = Buffer(R * w.out_pad);
+  w.z_in.setZero(k.L.input_dim);
+  w.h.setZero(w.hidden);
+  w.gi.setZero(3 * w.hidden);
+  w.gh.setZero(3 * w.hidden);
+  w.feat.setZero(w.cond_dim);
+  for (int i = 1; i < threads; ++i) w.pool.emplace_back([this, i] { impl_->Worker(i); });
+}
+
+Workspace::~Workspace() {
+  {
+    std::lock_guard<std::mutex> lock(impl_->mu);
+    impl_->stop = true;
+  }
+  impl_->cv_go.notify_all();
+  for (auto& t : impl_->pool) t.join();
+}
+
+namespace {
+
+void CheckCompatible(const Policy& p, const Workspace& ws) {
+  const auto& w = ws.impl();
+  const auto& L = p.packed().L;
+  if (w.width != L.width || w.cond_dim != L.cond_dim || w.hidden != L.hidden ||
+      w.K != p.diffusion_steps() || w.layers != L.layers || w.n_params != L.total)
+    throw std::invalid_argument("Workspace was made for a policy of another architecture");
+}
+
+void CheckRow(const Workspace& ws, int row) {
+  if (row < 0 || row >= ws.max_rows())
+    throw std::invalid_argument("row " + std::to_string(row) + " outside 0.." +
+                                std::to_string(ws.max_rows() - 1));
+}
+
+}  // namespace
+
+void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& in,
+              const SampleOptions& opt) {
+  CheckCompatible(p, ws);
+  CheckRow(ws, row);
+  const auto& k = p.packed();
+  const Layout& L = k.L;
+  auto& w = ws.impl();
+  const int K = p.diffusion_steps();
+  if (L.diffusion) {
+    if (opt.kind == SamplerKind::kDdpm && opt.steps != K)
+      throw std::invalid_argument("DDPM sampling needs steps == K (" + std::to_string(K) +
+                                  "), got " + std::to_string(opt.steps));
+    if (opt.kind == SamplerKind::kDdim && (opt.steps < 1 || opt.steps > K))
+      throw std::invalid_argument("DDIM steps must be in 1.." + std::to_string(K) + ", got " +
+                                  std::to_string(opt.steps));
+    if (!(opt.eta >= 0.f && opt.eta <= 1.f))
+      throw std::invalid_argument("DDIM eta must be in [0, 1]");
+  }
+  // Normalise the inputs: history, profile, command, gait.
+  float* z = w.z_in.data();
+  int o = 0;
+  for (float v : in.history) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+  for (float v : in.profile) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+  const int cmd_at = o;
+  for (float v : in.command) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+  const int gait_at = o;
+  for (float v : in.gait) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+  // GRU over the history, oldest first.
+  const int H = L.hidden;
+  w.h.setZero();
+  const MapRowMat wih = k.M(L.gru_w_ih), whh = k.M(L.gru_w_hh);
+  const MapVec bih = k.V(L.gru_b_ih), bhh = k.V(L.gru_b_hh);
+  for (int s = 0; s < L.hist_len; ++s) {
+    w.gi.noalias() = wih * Eigen::Map<const Vec>(z + s * L.step_dim, L.step_dim);
+    w.gi += bih;
+    w.gh.noalias() = whh * w.h;
+    w.gh += bhh;
+    for (int j = 0; j < H; ++j) {
+      const float r = Sigmoid(w.gi[j] + w.gh[j]);
+      const float u = Sigmoid(w.gi[H + j] + w.gh[H + j]);
+      const float n = std::tanh(w.gi[2 * H + j] + r * w.gh[2 * H + j]);
+      w.h[j] = (1.f - u) * n + u * w.h[j];
+    }
+  }
+  // Condition features [f_hist, f_rob, f_gait, cmd].
+  float* f = w.feat.data();
+  for (int j = 0; j < H; ++j) f[j] = w.h[j];
+  const float* zp = z + L.hist_len * L.step_dim;
+  const float* pw = k.P(L.prof_w);
+  const float* pb = k.P(L.prof_b);
+  for (int j = 0; j < L.profile_embed; ++j) {
+    float acc = pb[j];
+    for (int i = 0; i < L.profile_dim; ++i) acc += pw[j * L.profile_dim + i] * zp[i];
+    f[H + j] = EluScalar(acc);
+  }
+  const float* gw = k.P(L.gait_w);
+  const float* gb = k.P(L.gait_b);
+  for (int j = 0; j < L.gait_embed; ++j) {
+    float acc = gb[j];
+    for (int i = 0; i < L.gait_dim; ++i) acc += gw[j * L.gait_dim + i] * z[gait_at + i];
+    f[H + L.profile_embed + j] = EluScalar(acc);
+  }
+  for (int i = 0; i < L.command_dim; ++i)
+    f[H + L.profile_embed + L.gait_embed + i] = z[cmd_at + i];
+  // Condition part of layer 0, once per action.
+  Eigen::Map<Vec> c(w.cond.data() + static_cast<size_t>(row) * w.width, w.width);
+  c.noalias() = k.w0_cond * w.feat;
+  c += k.b0;
+  // Step schedule and x_K.
+  int* ts = w.ts.data() + static_cast<size_t>(row) * K;
+  w.pos[row] = 0;
+  w.eta[row] = 0.f;
+  w.ddim[row] = 0;
+  w.rng[row].Seed(opt.seed);
+  float* x = w.x.data() + static_cast<size_t>(row) * w.out_pad;
+  std::fill(x, x + w.out_pad, 0.f);
+  if (!L.diffusion) {
+    w.n_ts[row] = 1;
+    ts[0] = 0;
+  } else {
+    if (opt.kind == SamplerKind::kDdpm) {
+      w.n_ts[row] = K;
+      for (int i = 0; i < K; ++i) ts[i] = K - 1 - i;
+    } else {
+      w.n_ts[row] = opt.steps;
+      w.ddim[row] = 1;
+      w.eta[row] = opt.eta;
+      Schedule::DdimTimesteps(K, opt.steps, ts);
+    }
+    for (int i = 0; i < L.action_dim; ++i) x[i] = static_cast<float>(w.rng[row].Normal());
+  }
+  w.begun[row] = 1;
+}
+
+void Workspace::Impl::Forward(const Policy& p, int b0, int b1) {
+  const auto& k = p.packed();
+  const Layout& L = k.L;
+  const int n = b1 - b0;
+  const int W = width;
+  float* C = c.data() + static_cast<size_t>(b0) * W;
+  float* A = a.data() + static_cast<size_t>(b0) * W;
+  float* Bf = b.data() + static_cast<size_t>(b0) * W;
+  float* X0 = x0.data() + static_cast<size_t>(b0) * out_pad;
+  float* O = out.data() + static_cast<size_t>(b0) * out_pad;
+  // Gather: x and condition + time row.
+  for (int i = 0; i < n; ++i) {
+    const int row = batch[b0 + i];
+    const float* cr = cond.data() + static_cast<size_t>(row) * W;
+    float* ci = C + static_cast<size_t>(i) * W;
+    if (L.diffusion) {
+      const int t = ts[static_cast<size_t>(row) * K + pos[row]];
+      const float* tr = k.time_table.data() + static_cast<size_t>(t) * W;
+      for (int j = 0; j < W; ++j) ci[j] = cr[j] + tr[j];
+      std::memcpy(X0 + i * out_pad, x.data() + static_cast<size_t>(row) * out_pad,
+                  sizeof(float) * out_pad);
+    } else {
+      std::memcpy(ci, cr, sizeof(float) * W);
+    }
+  }
+  // Layer 0: x part + (condition + time), ELU.
+  if (L.diffusion)
+    kernels::Dense(X0, out_pad, n, L.action_dim, k.wp[0].data(), W, nullptr, C, W, A, W, true);
+  else {
+    std::memcpy(A, C, sizeof(float) * n * W);
+    kernels::EluInPlace(A, n * W);
+  }
+  // Hidden layers.
+  float* src = A;
+  float* dst = Bf;
+  for (int l = 1; l + 1 < L.layers; ++l) {
+    kernels::Dense(src, W, n, W, k.wp[l].data(), W, k.bias[l].data(), nullptr, 0, dst, W, true);
+    std::swap(src, dst);
+  }
+  kernels::Dense(src, W, n, W, k.wp[L.layers - 1].data(), out_pad, k.bias[L.layers - 1].data(),
+                 nullptr, 0, O, out_pad, false);
+  for (int i = 0; i < n; ++i) Update(p, b0 + i);
+}
+
+void Workspace::Impl::Update(const Policy& p, int bi) {
+  const auto& k = p.packed();
+  const int row = batch[bi];
+  const float* eps = out.data() + static_cast<size_t>(bi) * out_pad;
+  float* xr = x.data() + static_cast<size_t>(row) * out_pad;
+  const int A = act;
+  if (!k.L.diffusion) {
+    std::memcpy(xr, eps, sizeof(float) * A);
+    ++pos[row];
+    return;
+  }
+  const int* trow = ts.data() + static_cast<size_t>(row) * K;
+  const int t = trow[pos[row]];
+  Rng& g = rng[row];
+  if (!ddim[row]) {
+    // DDPM (eq. 3): x_{t-1} = (x_t - beta/sqrt(1-abar) eps) / sqrt(alpha) + sigma z.
+    const float ca = k.c_inv_sqrt_alpha[t], ce = k.c_eps[t], cs = k.c_sigma[t];
+    for (int i = 0; i < A; ++i) {
+      float v = ca * (xr[i] - ce * eps[i]);
+      if (t > 0) v += cs * static_cast<float>(g.Normal());
+      xr[i] = v;
+    }
+  } else {
+    // DDIM: predict x0, then move to the previous timestep of this row's schedule.
+    const Schedule& s = p.schedule();
+    const int tp = pos[row] + 1 < n_ts[row] ? trow[pos[row] + 1] : -1;
+    const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(tp);
+    const double sigma = eta[row] == 0.f ? 0.0
+                         : eta[row] * std::sqrt((1 - abp) / (1 - ab)) * std::sqrt(1 - ab / abp);
+    const float sa = static_cast<float>(std::sqrt(ab)), s1a = static_cast<float>(std::sqrt(1 - ab));
+    const float sap = static_cast<float>(std::sqrt(abp));
+    const float cdir = static_cast<float>(std::sqrt(std::max(0.0, 1 - abp - sigma * sigma)));
+    const float clip = static_cast<float>(s.ddim_clip());
+    for (int i = 0; i < A; ++i) {
+      float x0 = (xr[i] - s1a * eps[i]) / sa;
+      if (clip > 0) x0 = std::clamp(x0, -clip, clip);
+      float v = sap * x0 + cdir * eps[i];
+      if (sigma > 0) v += static_cast<float>(sigma * g.Normal());
+      xr[i] = v;
+    }
+  }
+  ++pos[row];
+}
+
+void StepRows(const Policy& p, Workspace& ws, std::span<const int> rows) {
+  CheckCompatible(p, ws);
+  auto& w = ws.impl();
+  int n = 0;
+  for (int row : rows) {
+    CheckRow(ws, row);
+    if (!w.begun[row]) throw std::invalid_argument("StepRows: row " + std::to_string(row) +
+                                                   " was never started with BeginRow");
+    if (w.pos[row] >= w.n_ts[row]) continue;
+    if (n >= ws.max_rows()) throw std::invalid_argument("StepRows: more rows than max_rows");
+    w.batch[n++] = row;
+  }
+  if (n == 0) return;
+  constexpr int kMinRowsPerThread = 16;
+  const int chunks = std::min(ws.threads(), std::max(1, n / kMinRowsPerThread));
+  if (chunks <= 1) {
+    w.Forward(p, 0, n);
+    return;
+  }
+  {
+    // Every helper wakes and takes chunk i (empty when i >= chunks).
+    std::lock_guard<std::mutex> lock(w.mu);
+    w.job_policy = &p;
+    w.job_rows = n;
+    w.job_chunks = chunks;
+    w.pending = ws.threads() - 1;
+    ++w.generation;
+  }
+  w.cv_go.notify_all();
+  w.Chunk(p, 0);
+  std::unique_lock<std::mutex> lock(w.mu);
+  w.cv_done.wait(lock, [&] { return w.pending == 0; });
+}
+
+int RemainingSteps(const Workspace& ws, int row) {
+  CheckRow(ws, row);
+  const auto& w = ws.impl();
+  if (!w.begun[row]) return 0;
+  return w.n_ts[row] - w.pos[row];
+}
+
+void ShortenRow(const Policy& p, Workspace& ws, int row, int steps) {
+  CheckCompatible(p, ws);
+  CheckRow(ws, row);
+  if (steps < 1) throw std::invalid_argument("ShortenRow: steps must be >= 1");
+  auto& w = ws.impl();
+  if (!w.begun[row] || !p.is_diffusion() || w.pos[row] >= w.n_ts[row]) return;
+  int* ts = w.ts.data() + static_cast<size_t>(row) * w.K;
+  const int t_now = ts[w.pos[row]];
+  const int S = std::min(steps, t_now + 1);
+  Schedule::ShortenedTimesteps(t_now, S, ts);
+  w.n_ts[row] = S;
+  w.pos[row] = 0;
+  w.ddim[row] = 1;
+  w.eta[row] = 0.f;
+}
+
+bool ReadAction(const Policy& p, const Workspace& ws, int row, std::span<float, 12> out) {
+  CheckRow(ws, row);
+  const auto& w = ws.impl();
+  const auto& k = p.packed();
+  const float* x = w.x.data() + static_cast<size_t>(row) * w.out_pad;
+  bool finite = true;
+  for (int i = 0; i < 12; ++i) {
+    const float v = x[i] * k.act_std[i] + k.act_mean[i];
+    if (!std::isfinite(v)) finite = false;
+    out[i] = v;
+  }
+  if (!finite) std::fill(out.begin(), out.end(), 0.f);
+  return finite;
+}
+
+bool Sample(const Policy& p, Workspace& ws, const obs::PolicyInput& in, const SampleOptions& opt,
+            std::span<float, 12> out) {
+  BeginRow(p, ws, 0, in, opt);
+  const int row = 0;
+  while (RemainingSteps(ws, 0) > 0) StepRows(p, ws, std::span<const int>(&row, 1));
+  return ReadAction(p, ws, 0, out);
+}
+
+bool SampleReference(const Policy& p, const obs::PolicyInput& in, const SampleOptions& opt,
+                     std::span<float, 12> out) {
+  const auto& k = p.packed();
+  const Layout& L = k.L;
+  const int K = p.diffusion_steps();
+  const int H = L.hidden;
+  Rng rng(opt.seed);
+  Vec x = Vec::Zero(L.action_dim);
+  std::vector<int> ts;
+  if (L.diffusion) {
+    if (opt.kind == SamplerKind::kDdpm) {
+      for (int i = 0; i < K; ++i) ts.push_back(K - 1 - i);
+    } else {
+      ts.resize(opt.steps);
+      Schedule::DdimTimesteps(K, opt.steps, ts.data());
+    }
+    for (int i = 0; i < L.action_dim; ++i) x[i] = static_cast<float>(rng.Normal());
+  } else {
+    ts.push_back(0);
+  }
+  for (size_t si = 0; si < ts.size(); ++si) {
+    const int t = ts[si];
+    // Encoders, recomputed every step (the plain way).
+    Vec z(L.input_dim);
+    int o = 0;
+    for (float v : in.history) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+    for (float v : in.profile) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+    for (float v : in.command) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+    for (float v : in.gait) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
+    Vec h = Vec::Zero(H);
+    for (int s = 0; s < L.hist_len; ++s) {
+      const Vec gi = k.M(L.gru_w_ih) * z.segment(s * L.step_dim, L.step_dim) + k.V(L.gru_b_ih);
+      const Vec gh = k.M(L.gru_w_hh) * h + k.V(L.gru_b_hh);
+      Vec hn(H);
+      for (int j = 0; j < H; ++j) {
+        const float r = Sigmoid(gi[j] + gh[j]);
+        const float u = Sigmoid(gi[H + j] + gh[H + j]);
+        const float nn = std::tanh(gi[2 * H + j] + r * gh[2 * H + j]);
+        hn[j] = (1.f - u) * nn + u * h[j];
+      }
+      h = hn;
+    }
+    const int hd = L.hist_len * L.step_dim;
+    Vec fr = k.M(L.prof_w) * z.segment(hd, L.profile_dim) + k.V(L.prof_b);
+    Vec fg = k.M(L.gait_w) * z.segment(hd + L.profile_dim + L.command_dim, L.gait_dim) +
+             k.V(L.gait_b);
+    Vec in0(L.in0);
+    int c = 0;
+    if (L.diffusion) {
+      in0.segment(0, L.action_dim) = x;
+      in0.segment(L.action_dim, L.time_embed) =
+          k.V(L.time_w) * (static_cast<float>(t) / K) + k.V(L.time_b);
+      c = L.action_dim + L.time_embed;
+    }
+    in0.segment(c, H) = h;
+    in0.segment(c + H, L.profile_embed) = fr.unaryExpr(&EluScalar);
+    in0.segment(c + H + L.profile_embed, L.gait_embed) = fg.unaryExpr(&EluScalar);
+    in0.segment(c + H + L.profile_embed + L.gait_embed, L.command_dim) =
+        z.segment(hd + L.profile_dim, L.command_dim);
+    Vec act = in0;
+    for (int l = 0; l < L.layers; ++l) {
+      Vec y = k.M(L.mlp_w[l]) * act + k.V(L.mlp_b[l]);
+      if (l + 1 < L.layers) y = y.unaryExpr(&EluScalar);
+      act = y;
+    }
+    if (!L.diffusion) {
+      x = act;
+      break;
+    }
+    const Schedule& s = p.schedule();
+    if (opt.kind == SamplerKind::kDdpm) {
+      for (int i = 0; i < L.action_dim; ++i) {
+        float v = k.c_inv_sqrt_alpha[t] * (x[i] - k.c_eps[t] * act[i]);
+        if (t > 0) v += k.c_sigma[t] * static_cast<float>(rng.Normal());
+        x[i] = v;
+      }
+    } else {
+      const int tp = si + 1 < ts.size() ? ts[si + 1] : -1;
+      const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(tp);
+      const double sigma = opt.eta == 0.f ? 0.0
+                           : opt.eta * std::sqrt((1 - abp) / (1 - ab)) * std::sqrt(1 - ab / abp);
+      for (int i = 0; i < L.action_dim; ++i) {
+        float x0 = (x[i] - static_cast<float>(std::sqrt(1 - ab)) * act[i]) /
+                   static_cast<float>(std::sqrt(ab));
+        if (s.ddim_clip() > 0)
+          x0 = std::clamp(x0, -static_cast<float>(s.ddim_clip()), static_cast<float>(s.ddim_clip()));
+        float v = static_cast<float>(std::sqrt(abp)) * x0 +
+                  static_cast<float>(std::sqrt(std::max(0.0, 1 - abp - sigma * sigma))) * act[i];
+        if (sigma > 0) v += static_cast<float>(sigma * rng.Normal());
+        x[i] = v;
+      }
+    }
+  }
+  bool finite = true;
+  for (int i = 0; i < 12; ++i) {
+    out[i] = x[i] * k.act_std[i] + k.act_mean[i];
+    if (!std::isfinite(out[i])) finite = false;
+  }
+  if (!finite) std::fill(out.begin(), out.end(), 0.f);
+  return finite;
+}
+
+}  // namespace morphd::models

@@ -1,0 +1,127 @@
+// The MorphDLoco policy at inference time: a loaded, immutable Policy (weights, schedule,
+// normalisation) and a mutable Workspace that holds up to max_rows in-flight samples.
+// The shared contract with server/ is /work/coord/POLICY_API.md.
+//
+// Thread-safety: a Policy is immutable after construction; its const methods and the free
+// functions below may be called from any thread on the same Policy. A Workspace is owned by
+// one thread (the server's scheduler); its helper threads (threads > 1) are internal.
+// Allocation: none in BeginRow / StepRows / ShortenRow / ReadAction / Sample after the
+// Workspace is constructed (tests/models/policy_alloc_test.cc counts them).
+// Units: callers deal in physical units (proto/observation.h); normalisation happens inside.
+#pragma once
+
+#include <array>
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <span>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "models/model_file.h"
+#include "models/rng.h"
+#include "models/schedule.h"
+#include "proto/model.pb.h"
+#include "proto/observation.h"
+
+namespace morphd::models {
+
+enum class SamplerKind { kDdpm, kDdim };
+
+struct SampleOptions {
+  SamplerKind kind = SamplerKind::kDdpm;
+  int steps = 60;       // DDPM: must equal the model's K (60). DDIM: 1..K.
+  float eta = 0.f;      // DDIM stochasticity: 0 deterministic, 1 DDPM-like variance
+  uint64_t seed = 0;    // every sample is reproducible from (input, options, seed)
+};
+
+class Workspace;
+
+// A loaded policy: weights, schedule, normalisation. Immutable after construction and shared
+// by threads (const methods are thread-safe). Callers deal in physical units (proto/observation.h).
+class Policy {
+ public:
+  static std::shared_ptr<const Policy> LoadFile(const std::string& path);  // throws ModelFileError
+  // A freshly initialised policy (tests, a server without trained weights): default
+  // schedule, identity normalisation. Throws ModelFileError on an invalid architecture.
+  static std::shared_ptr<const Policy> CreateRandom(const proto::ModelArchitecture& arch,
+                                                    uint64_t seed);
+  // From an in-memory model file (validated like LoadFile; throws ModelFileError).
+  static std::shared_ptr<const Policy> FromModelFile(const proto::ModelFile& file);
+
+  int diffusion_steps() const;          // K
+  bool is_diffusion() const;            // false for the BC baseline: one forward, no noise
+  std::string identity() const;         // name + short digest, sent in the session set-up
+  const proto::ModelFile& meta() const; // architecture, schedule, provenance (tensors stripped)
+  const Schedule& schedule() const { return schedule_; }
+  // Multiply-adds of one denoising step for one row (per-step part only), and of BeginRow.
+  int64_t step_macs() const;
+  int64_t begin_macs() const;
+
+  // Internal weight layout for the inference kernels (public for models/ internals only).
+  struct Packed;
+  const Packed& packed() const { return *packed_; }
+  ~Policy();
+
+ private:
+  Policy() = default;
+  proto::ModelFile meta_;
+  Schedule schedule_;
+  std::string identity_;
+  std::unique_ptr<Packed> packed_;
+};
+
+// Mutable batch state for up to max_rows rows, preallocated; owned by one thread (the
+// server's scheduler). No heap allocation in BeginRow/StepRows/ReadAction after construction.
+// threads > 1 starts threads-1 helper threads that take slices of large batches (>= 32 rows).
+// A Workspace is tied to the architecture of the Policy it was made for; using it with a
+// policy of another architecture throws std::invalid_argument.
+class Workspace {
+ public:
+  Workspace(const Policy& policy, int max_rows, int threads = 1);
+  ~Workspace();
+  Workspace(const Workspace&) = delete;
+  Workspace& operator=(const Workspace&) = delete;
+  int max_rows() const { return max_rows_; }
+  int threads() const { return threads_; }
+
+  struct Impl;
+  Impl& impl() { return *impl_; }
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  int max_rows_;
+  int threads_;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Starts a row: normalises and encodes its condition once (GRU, profile, gait encoders and the
+// condition part of the first layer), draws x_K from options.seed, sets its step schedule.
+// Throws std::invalid_argument on a bad row index or bad options (DDPM with steps != K,
+// DDIM steps outside 1..K, eta outside [0, 1]).
+void BeginRow(const Policy&, Workspace&, int row, const obs::PolicyInput&, const SampleOptions&);
+// Advances each listed row by one denoising step in ONE batched forward pass; rows may be at
+// different step indices and belong to different robots. Rows already done are skipped.
+void StepRows(const Policy&, Workspace&, std::span<const int> rows);
+int RemainingSteps(const Workspace&, int row);   // 0 when the row's action is ready
+// Deadline degradation: replaces the rest of the row's schedule by `steps` DDIM steps
+// (deterministic) from the timestep it is at now down to 0. steps >= 1 (more steps than
+// timesteps left are reduced to one per timestep).
+void ShortenRow(const Policy&, Workspace&, int row, int steps);
+// The row's action, physical units (rad, relative to the default posture). Valid when
+// RemainingSteps == 0. Writes NaN-free values or returns false if the sample is not finite.
+bool ReadAction(const Policy&, const Workspace&, int row, std::span<float, 12> out);
+// One complete sample (BeginRow + StepRows until done + ReadAction), for tests and lockstep use.
+// Uses row 0 of the workspace.
+bool Sample(const Policy&, Workspace&, const obs::PolicyInput&, const SampleOptions&,
+            std::span<float, 12> out);
+
+// The plain reference path (bench and tests only): one row, Eigen matrix-vector products,
+// the condition encoders and the whole first layer recomputed at every step. Same result as
+// Sample() up to float rounding.
+bool SampleReference(const Policy&, const obs::PolicyInput&, const SampleOptions&,
+                     std::span<float, 12> out);
+
+}  // namespace morphd::models

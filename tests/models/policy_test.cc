@@ -1,0 +1,197 @@
+#include "models/policy.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tests/models/test_inputs.h"
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::models {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::RandomInput;
+using PolicyTest = morphd::testing::LogCheckedTest;
+
+std::shared_ptr<const Policy> RandomPolicy(bool diffusion = true, uint64_t seed = 7) {
+  proto::ModelArchitecture arch;
+  arch.set_diffusion(diffusion);
+  return Policy::CreateRandom(arch, seed);
+}
+
+using Act = std::array<float, 12>;
+
+Act SampleAlone(const Policy& p, const obs::PolicyInput& in, const SampleOptions& o) {
+  Workspace ws(p, 1);
+  Act a{};
+  EXPECT_TRUE(Sample(p, ws, in, o, a));
+  return a;
+}
+
+TEST_F(PolicyTest, RandomPolicyBasics) {
+  auto p = RandomPolicy();
+  EXPECT_EQ(p->diffusion_steps(), 60);
+  EXPECT_TRUE(p->is_diffusion());
+  EXPECT_THAT(p->identity(), HasSubstr("morphdloco-"));
+  EXPECT_EQ(p->meta().tensors(0).data_size(), 0);  // stripped
+  EXPECT_EQ(p->meta().tensors(0).name(), "gru.w_ih");
+  EXPECT_FALSE(RandomPolicy(false)->is_diffusion());
+  EXPECT_NE(RandomPolicy(true, 1)->identity(), RandomPolicy(true, 2)->identity());
+}
+
+TEST_F(PolicyTest, SampleIsReproducibleFromSeed) {
+  auto p = RandomPolicy();
+  const auto in = RandomInput(3);
+  SampleOptions o;
+  o.seed = 11;
+  const Act a = SampleAlone(*p, in, o), b = SampleAlone(*p, in, o);
+  EXPECT_EQ(a, b);
+  o.seed = 12;
+  EXPECT_NE(SampleAlone(*p, in, o), a);
+}
+
+TEST_F(PolicyTest, FastPathMatchesPlainReference) {
+  for (bool diffusion : {true, false}) {
+    auto p = RandomPolicy(diffusion);
+    for (int kind = 0; kind < 3; ++kind) {
+      SampleOptions o;
+      o.seed = 5 + kind;
+      if (kind == 1) o = {SamplerKind::kDdim, 10, 0.f, 9};
+      if (kind == 2) o = {SamplerKind::kDdim, 16, 1.f, 9};
+      const auto in = RandomInput(20 + kind, kind);
+      const Act fast = SampleAlone(*p, in, o);
+      Act ref{};
+      ASSERT_TRUE(SampleReference(*p, in, o, ref));
+      for (int i = 0; i < 12; ++i)
+        EXPECT_NEAR(fast[i], ref[i], 1e-4 * (1 + std::abs(ref[i]))) << diffusion << kind << i;
+    }
+  }
+}
+
+// The contract the server relies on: a row in a mixed batch equals the row sampled alone.
+TEST_F(PolicyTest, MixedBatchRowEqualsRowAlone) {
+  auto p = RandomPolicy();
+  for (int threads : {1, 2}) {
+    constexpr int kRows = 40;
+    Workspace ws(*p, kRows, threads);
+    std::vector<obs::PolicyInput> inputs;
+    std::vector<SampleOptions> opts;
+    for (int r = 0; r < kRows; ++r) {
+      inputs.push_back(RandomInput(100 + r, r));
+      SampleOptions o;
+      o.seed = 1000 + r;
+      if (r % 3 == 1) o = {SamplerKind::kDdim, 1 + r % 20, 0.f, 1000u + r};
+      if (r % 3 == 2) o = {SamplerKind::kDdim, 5 + r % 7, 0.5f, 1000u + r};
+      opts.push_back(o);
+    }
+    // Rows join at different iterations, so they sit at different step indices.
+    std::vector<int> active;
+    int next = 0;
+    for (int iter = 0; iter < 200 && (next < kRows || !active.empty()); ++iter) {
+      for (int j = 0; j < 3 && next < kRows; ++j, ++next) {
+        BeginRow(*p, ws, next, inputs[next], opts[next]);
+        active.push_back(next);
+      }
+      StepRows(*p, ws, active);
+      std::erase_if(active, [&](int r) { return RemainingSteps(ws, r) == 0; });
+    }
+    ASSERT_TRUE(active.empty());
+    for (int r = 0; r < kRows; ++r) {
+      Act batched{};
+      ASSERT_TRUE(ReadAction(*p, ws, r, batched));
+      const Act alone = SampleAlone(*p, inputs[r], opts[r]);
+      for (int i = 0; i < 12; ++i) EXPECT_NEAR(batched[i], alone[i], 1e-5) << r << " " << i;
+    }
+  }
+}
+
+TEST_F(PolicyTest, ShortenRowFinishesWithDeterministicDdim) {
+  auto p = RandomPolicy();
+  Workspace ws(*p, 2);
+  const auto in = RandomInput(4);
+  SampleOptions o;
+  o.seed = 3;
+  BeginRow(*p, ws, 0, in, o);
+  BeginRow(*p, ws, 1, in, o);
+  const int rows[2] = {0, 1};
+  for (int i = 0; i < 20; ++i) StepRows(*p, ws, rows);
+  EXPECT_EQ(RemainingSteps(ws, 0), 40);
+  ShortenRow(*p, ws, 0, 4);
+  ShortenRow(*p, ws, 1, 4);
+  EXPECT_EQ(RemainingSteps(ws, 0), 4);
+  for (int i = 0; i < 4; ++i) StepRows(*p, ws, rows);
+  EXPECT_EQ(RemainingSteps(ws, 0), 0);
+  Act a{}, b{};
+  EXPECT_TRUE(ReadAction(*p, ws, 0, a));
+  EXPECT_TRUE(ReadAction(*p, ws, 1, b));
+  EXPECT_EQ(a, b);  // same seed, same path, and the shortened tail draws no noise
+  // More steps than timesteps left: one per timestep.
+  BeginRow(*p, ws, 0, in, o);
+  for (int i = 0; i < 57; ++i) StepRows(*p, ws, std::span<const int>(rows, 1));
+  ShortenRow(*p, ws, 0, 10);
+  EXPECT_EQ(RemainingSteps(ws, 0), 3);
+}
+
+TEST_F(PolicyTest, BehaviourCloningIsOneDeterministicStep) {
+  auto p = RandomPolicy(false);
+  Workspace ws(*p, 1);
+  const auto in = RandomInput(8);
+  SampleOptions o;
+  o.seed = 1;
+  BeginRow(*p, ws, 0, in, o);
+  EXPECT_EQ(RemainingSteps(ws, 0), 1);
+  o.seed = 2;
+  const Act a = SampleAlone(*p, in, o);
+  o.seed = 3;
+  EXPECT_EQ(SampleAlone(*p, in, o), a);
+}
+
+TEST_F(PolicyTest, RefusesBadOptionsAndRows) {
+  auto p = RandomPolicy();
+  Workspace ws(*p, 2);
+  const auto in = RandomInput(1);
+  SampleOptions o;
+  o.steps = 10;
+  try {
+    BeginRow(*p, ws, 0, in, o);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("DDPM sampling needs steps == K (60)"));
+  }
+  o = {SamplerKind::kDdim, 61, 0.f, 0};
+  EXPECT_THROW(BeginRow(*p, ws, 0, in, o), std::invalid_argument);
+  o = {SamplerKind::kDdim, 10, 2.f, 0};
+  EXPECT_THROW(BeginRow(*p, ws, 0, in, o), std::invalid_argument);
+  o = {};
+  EXPECT_THROW(BeginRow(*p, ws, 2, in, o), std::invalid_argument);
+  const int row = 1;
+  EXPECT_THROW(StepRows(*p, ws, std::span<const int>(&row, 1)), std::invalid_argument);
+  proto::ModelArchitecture small;
+  small.set_mlp_width(64);
+  auto q = Policy::CreateRandom(small, 1);
+  EXPECT_THROW(BeginRow(*q, ws, 0, in, o), std::invalid_argument);
+  proto::ModelArchitecture bad;
+  bad.set_mlp_width(100);
+  try {
+    Policy::CreateRandom(bad, 1);
+    FAIL();
+  } catch (const ModelFileError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("mlp_width must be a multiple of 16"));
+  }
+}
+
+TEST_F(PolicyTest, NonFiniteInputGivesFalseAndZeros) {
+  auto p = RandomPolicy();
+  Workspace ws(*p, 1);
+  auto in = RandomInput(1);
+  in.history[5] = std::nanf("");
+  Act a{};
+  a.fill(3.f);
+  EXPECT_FALSE(Sample(*p, ws, in, SampleOptions{}, a));
+  for (float v : a) EXPECT_EQ(v, 0.f);
+}
+
+}  // namespace
+}  // namespace morphd::models
