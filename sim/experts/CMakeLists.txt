@@ -1,0 +1,12 @@
+# The model-based expert gait controllers and the dataset collector (`morphd collect`).
+# expert_model: pure leg kinematics and the gait clock; experts: the controller on the World.
+morphd_library(expert_model
+  SOURCES leg_kinematics.cc gait_clock.cc
+  DEPS morphd::proto Eigen3::Eigen
+)
+if(TARGET morphd_sim_world)
+  morphd_library(experts
+    SOURCES expert_controller.cc
+    DEPS morphd::expert_model morphd::eval morphd::proto Eigen3::Eigen
+  )
+endif()

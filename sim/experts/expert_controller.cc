@@ -1,0 +1,241 @@
+#include "sim/experts/expert_controller.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "proto/textproto.h"
+
+namespace morphd::experts {
+namespace {
+
+constexpr double kGravity = 9.81;
+
+// The shipped tuning. Lengths are fractions of the leg length L (Go1 0.426 m, Stoch 4 0.644 m,
+// Stoch 5 0.70 m). Starting points from the prototype in /work/shared/REFERENCE.md.
+constexpr const char* kDefaultConfig = R"pb(
+  defaults {
+    frequency: 3.0 swing_height: 0.16 push: 0.0 push_start: 0.5 kp_scale: 1.0
+    pitch_rate_gain: 0.08 roll_rate_gain: 0.08 height: 1.0 slope_shift: 1.0 lead: 0.02
+    foothold_gain: 0.03 lateral_foothold_gain: 0.08 velocity_integral_gain: 2.0
+    pitch_offset: 0.0
+  }
+  trot { frequency: 3.0 }
+  pace { frequency: 4.0 }
+  pronk { frequency: 3.0 swing_height: 0.115 push: 0.1 push_start: 0.4 }
+  bound { frequency: 5.2 push: 0.03 push_start: 0.5 }
+  overrides { robot: "stoch4" gait: "trot" params { frequency: 2.7 } }
+  overrides { robot: "stoch4" gait: "pace" params { frequency: 3.5 } }
+  overrides { robot: "stoch4" gait: "pronk" params { frequency: 2.9 } }
+  overrides { robot: "stoch5" gait: "trot" params { frequency: 2.5 } }
+  overrides { robot: "stoch5" gait: "pace" params { frequency: 3.0 } }
+  overrides { robot: "stoch5" gait: "pronk" params { frequency: 2.9 } }
+  overrides { robot: "stoch5" gait: "" params { lateral_foothold_gain: 0.13 } }
+  overrides { robot: "stoch5" gait: "bound" terrain: "slope" params { frequency: 4.1 } }
+)pb";
+
+void MergeParams(const proto::ExpertGaitParams& from, proto::ExpertGaitParams* to) {
+  to->MergeFrom(from);  // proto2 MergeFrom copies only the fields set in `from`
+}
+
+const proto::ExpertGaitParams& GaitSection(const proto::ExpertConfig& c, Gait g) {
+  switch (g) {
+    case Gait::kTrot: return c.trot();
+    case Gait::kPronk: return c.pronk();
+    case Gait::kBound: return c.bound();
+    case Gait::kPace: return c.pace();
+  }
+  return c.trot();
+}
+
+double SmoothStep(double u) {
+  u = std::clamp(u, 0.0, 1.0);
+  return 0.5 * (1.0 - std::cos(M_PI * u));
+}
+
+}  // namespace
+
+proto::ExpertConfig DefaultExpertConfig() {
+  proto::ExpertConfig c;
+  ParseTextProto(kDefaultConfig, "built-in expert config", &c);
+  return c;
+}
+
+proto::ExpertGaitParams ResolveParams(const proto::ExpertConfig& config, const std::string& robot,
+                                      Gait gait, double slope_deg) {
+  proto::ExpertGaitParams p;
+  MergeParams(config.defaults(), &p);
+  MergeParams(GaitSection(config, gait), &p);
+  const bool sloped = std::abs(slope_deg) >= 5.0;
+  for (const auto& o : config.overrides()) {
+    if (!o.robot().empty() && o.robot() != robot) continue;
+    if (!o.gait().empty() && o.gait() != GaitName(gait)) continue;
+    if (o.terrain() == "flat" && sloped) continue;
+    if (o.terrain() == "slope" && !sloped) continue;
+    MergeParams(o.params(), &p);
+  }
+  return p;
+}
+
+ExpertController::ExpertController(proto::ExpertConfig config) : config_(std::move(config)) {}
+
+double ExpertController::Frequency(Gait gait) const {
+  return ResolveParams(config_, robot_.name(), gait, slope_ * 180.0 / M_PI).frequency();
+}
+
+bool ExpertController::PdGains(JointArray* kp, JointArray* kd) const {
+  const double s = params_.kp_scale();
+  for (int j = 0; j < kNumJoints; ++j) {
+    (*kp)[j] = kp_[j] * s;
+    (*kd)[j] = kd_[j] * std::sqrt(s);
+  }
+  return s != 1.0;
+}
+
+void ExpertController::Reset(const sim::EpisodeConfig& config, const sim::SensorReading& first) {
+  robot_ = config.robot;
+  slope_ = config.slope_deg * M_PI / 180.0;
+  dt_ = config.options.control_dt;
+  legs_ = LegGeometries(robot_);
+  leg_length_ = legs_[0].thigh + legs_[0].shank;
+  const auto& p = robot_.profile();
+  mass_ = p.base_mass() + kNumLegs * (p.abduction_mass() + p.thigh_mass() + p.shank_mass() +
+                                      robot_.foot_mass());
+  q_default_ = DefaultJointAngles(robot_);
+  lower_ = JointLower(robot_);
+  upper_ = JointUpper(robot_);
+  kp_ = JointKp(robot_);
+  kd_ = JointKd(robot_);
+  // Nominal footholds: under the hips (plus the abduction offset), at the default posture's mean
+  // depth.
+  double depth = 0;
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const Eigen::Vector3d q(q_default_[3 * leg], q_default_[3 * leg + 1], q_default_[3 * leg + 2]);
+    depth += -LegForward(legs_[leg], q).z() / kNumLegs;
+  }
+  height_ = depth;
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const LegGeometry& g = legs_[leg];
+    nominal_[leg] = Eigen::Vector3d(g.hip.x(), g.hip.y() + g.side * g.abduction, g.hip.z() - height_);
+    const Eigen::Vector3d q(first.q[3 * leg], first.q[3 * leg + 1], first.q[3 * leg + 2]);
+    target_[leg] = LegForward(g, q);
+    liftoff_[leg] = target_[leg];
+    in_stance_[leg] = true;
+  }
+  clock_ = GaitClock();
+  gait_set_ = false;
+  vel_integral_.setZero();
+  yaw_integral_ = 0;
+  time_ = 0;
+  schedule_clock_ = 0;
+}
+
+void ExpertController::SelectGait(const eval::Command& command) {
+  if (gait_set_ && command.gait == gait_) return;
+  gait_ = command.gait;
+  params_ = ResolveParams(config_, robot_.name(), gait_, slope_ * 180.0 / M_PI);
+  clock_.SetGait(command.theta, params_.frequency(), config_.duty());
+  gait_set_ = true;
+}
+
+obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::PolicyInput&,
+                                   const eval::Command& command) {
+  SelectGait(command);
+  const proto::ExpertGaitParams& P = params_;
+  const double L = leg_length_;
+  const double t_stance = config_.duty() / clock_.frequency();
+
+  // Commanded velocity, ramped in after a reset.
+  const double ramp = config_.command_ramp_s() > 0 ? std::min(1.0, time_ / config_.command_ramp_s()) : 1.0;
+  const Eigen::Vector2d v_cmd(ramp * command.velocity[0], ramp * command.velocity[1]);
+  const double wz_cmd = ramp * command.velocity[2];
+  const Eigen::Vector2d v_meas(r.base_lin_vel_body.x(), r.base_lin_vel_body.y());
+  const double wz_meas = r.base_ang_vel_body.z();
+
+  // Integral of the velocity error (privileged true velocity).
+  const double lim = config_.integral_limit();
+  vel_integral_ += P.velocity_integral_gain() * (v_cmd - v_meas) * dt_;
+  vel_integral_ = vel_integral_.cwiseMax(-lim).cwiseMin(lim);
+  yaw_integral_ += config_.yaw_integral_gain() * (wz_cmd - wz_meas) * dt_;
+  yaw_integral_ = std::clamp(yaw_integral_, -2 * lim, 2 * lim);
+  const Eigen::Vector2d v_sweep = v_cmd + vel_integral_;
+  const double w_sweep = wz_cmd + yaw_integral_;
+
+  // Desired frame: parallel to the terrain, heading = measured yaw. Downhill direction and the
+  // weight each stance leg carries, in that frame.
+  const double yaw = r.rpy.z();
+  const Eigen::Vector2d uphill(std::cos(yaw), -std::sin(yaw));  // world +x in the trunk frame
+  const double h = height_ * P.height();
+  const Eigen::Vector2d shift = -P.slope_shift() * h * std::tan(slope_) * uphill;
+  const Eigen::Vector3d grf_total =
+      mass_ * kGravity *
+      Eigen::Vector3d(std::sin(slope_) * uphill.x(), std::sin(slope_) * uphill.y(), std::cos(slope_));
+
+  const auto phases = clock_.Legs(P.lead());
+  int n_stance = 0;
+  for (const auto& ph : phases) n_stance += ph.stance;
+
+  const Eigen::Vector3d w = r.base_ang_vel_body;
+  JointArray q_target = q_default_;
+  const double foothold_limit = config_.foothold_limit() * L;
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const LegPhase& ph = phases[leg];
+    Eigen::Vector3d nom = nominal_[leg];
+    nom.z() = legs_[leg].hip.z() - h;
+    nom.head<2>() += shift;
+    Eigen::Vector3d& p = target_[leg];
+    if (ph.stance) {
+      if (!in_stance_[leg]) in_stance_[leg] = true;  // touch-down: continue from the swing end
+      // Sweep backward with the body's commanded motion.
+      const Eigen::Vector2d xy = p.head<2>();
+      const Eigen::Vector2d rot(-w_sweep * xy.y(), w_sweep * xy.x());
+      p.head<2>() -= (v_sweep + rot) * dt_;
+      // Height: nominal + attitude rate damping + late-stance push.
+      double z = nom.z();
+      z += P.roll_rate_gain() * w.x() * nom.y() - P.pitch_rate_gain() * w.y() * nom.x();
+      if (P.push() > 0 && ph.progress > P.push_start()) {
+        const double u = (ph.progress - P.push_start()) / (1.0 - P.push_start());
+        z -= P.push() * L * u * u;
+      }
+      p.z() = z;
+    } else {
+      if (in_stance_[leg]) {
+        in_stance_[leg] = false;
+        liftoff_[leg] = p;
+      }
+      // Raibert foothold for the coming stance.
+      Eigen::Vector2d corr((v_meas.x() - v_cmd.x()) * P.foothold_gain(),
+                           (v_meas.y() - v_cmd.y()) * P.lateral_foothold_gain());
+      corr = corr.cwiseMax(-foothold_limit).cwiseMin(foothold_limit);
+      const Eigen::Vector2d n_xy = nom.head<2>();
+      const Eigen::Vector2d yaw_step(-wz_cmd * n_xy.y(), wz_cmd * n_xy.x());
+      const Eigen::Vector2d land = n_xy + (v_cmd + yaw_step) * (0.5 * t_stance) + corr;
+      const double b = SmoothStep(ph.progress);
+      p.head<2>() = liftoff_[leg].head<2>() + (land - liftoff_[leg].head<2>()) * b;
+      p.z() = liftoff_[leg].z() + (nom.z() - liftoff_[leg].z()) * b +
+              P.swing_height() * L * std::sin(M_PI * ph.progress);
+    }
+    // Inverse kinematics and the weight feed-forward.
+    const IkResult ik = LegInverse(legs_[leg], p);
+    Eigen::Vector3d q = ik.q;
+    if (ph.stance && config_.weight_feedforward() && n_stance > 0) {
+      // Fade the load in and out over the first and last 10 % of the stance.
+      const double fade = std::clamp(std::min(ph.progress, 1.0 - ph.progress) / 0.1, 0.0, 1.0);
+      const Eigen::Vector3d f = grf_total * (fade / n_stance);
+      const Eigen::Vector3d tau = -LegJacobian(legs_[leg], q).transpose() * f;
+      for (int k = 0; k < 3; ++k) q[k] += tau[k] / (kp_[3 * leg + k] * P.kp_scale());
+    }
+    for (int k = 0; k < 3; ++k) {
+      const int j = 3 * leg + k;
+      q_target[j] = std::clamp(q[k], lower_[j], upper_[j]);
+    }
+  }
+
+  schedule_clock_ = clock_.value();
+  clock_.Advance(dt_);
+  time_ += dt_;
+  obs::Action a{};
+  for (int j = 0; j < kNumJoints; ++j) a[j] = static_cast<float>(q_target[j] - q_default_[j]);
+  return a;
+}
+
+}  // namespace morphd::experts

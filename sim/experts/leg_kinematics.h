@@ -1,0 +1,43 @@
+// Analytic kinematics of one 3-DOF quadruped leg (abduction about trunk +x, hip and knee about
+// the thigh frame's +y), in the joint order and signs of proto/joints.h, built from a
+// RobotDescription. Positions are of the foot sphere's centre, in the trunk frame (m).
+// Pure value type; thread-safe to share once built.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+
+#include "proto/robot.h"
+
+namespace morphd::experts {
+
+struct LegGeometry {
+  Eigen::Vector3d hip;    // (3) m, abduction joint position in the trunk frame
+  double side = 1.0;      // +1 left legs, -1 right legs
+  double abduction = 0;   // m, lateral offset from the abduction axis to the thigh joint
+  double thigh = 0;       // m, hip joint to knee joint
+  double shank = 0;       // m, knee joint to foot centre
+};
+
+// The four legs' geometry (FL, FR, RL, RR). Uses the description's *_link_length fields where
+// set (the simulated links), else the Table I profile lengths.
+std::array<LegGeometry, kNumLegs> LegGeometries(const proto::RobotDescription& d);
+
+// Foot centre in the trunk frame for joint angles q = (abduction, hip, knee), rad.
+Eigen::Vector3d LegForward(const LegGeometry& g, const Eigen::Vector3d& q);
+
+// d(foot position)/dq, 3x3, m/rad, at q.
+Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q);
+
+struct IkResult {
+  Eigen::Vector3d q;     // (3) rad: abduction, hip, knee (knee <= 0, bent backward)
+  bool reachable = true; // false when the target was clamped onto the workspace
+};
+
+// Joint angles that put the foot centre at `foot` (trunk frame, m), on the branch with the knee
+// bent backward (knee <= 0) and the foot below the thigh joint in the leg plane. Targets out of reach are
+// projected onto the nearest reachable point (leg length clamped to [5%, 99%] of its range),
+// with reachable = false. Never throws; always returns finite angles.
+IkResult LegInverse(const LegGeometry& g, const Eigen::Vector3d& foot);
+
+}  // namespace morphd::experts
