@@ -16,3 +16,14 @@ morphd_library(robot_wire THIN
 morphd_library(safety THIN
   SOURCES safety.cc
   DEPS morphd::proto)
+
+# Robot backends (Go1 and Stoch 5 low-level UDP links), the client session with the policy
+# server, the 50 Hz daemon loop.
+morphd_library(robot_client THIN
+  SOURCES stoch5_wire.cc udp_socket.cc udp_link.cc session.cc robot_daemon.cc
+  DEPS morphd::robot_wire morphd::safety morphd::proto Threads::Threads)
+
+# The daemon: `morphd-robot --config deploy/go1.txtpb`.
+morphd_executable(morphd-robot THIN
+  SOURCES morphd_robot_main.cc
+  DEPS morphd::robot_client)

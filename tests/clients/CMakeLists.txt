@@ -4,3 +4,9 @@ morphd_test(clients_wire_test
 morphd_test(clients_safety_test
   SOURCES safety_test.cc
   DEPS morphd::safety GTest::gtest_main)
+morphd_test(clients_session_test
+  SOURCES session_test.cc
+  DEPS morphd::robot_client GTest::gtest_main)
+morphd_test(clients_robot_daemon_test
+  SOURCES robot_daemon_test.cc
+  DEPS morphd::robot_client GTest::gtest_main)

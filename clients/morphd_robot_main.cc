@@ -1,0 +1,87 @@
+// morphd-robot: the robot-side daemon. One binary for every robot; --robot (or the config's
+// `robot`) picks the low-level wire: go1 (Unitree LowCmd/LowState UDP) or stoch5 (morphd's
+// Stoch 5 UDP layout). The same binary drives a simulated robot of sim/bridge/.
+//
+//   morphd-robot --config /etc/morphd/go1.txtpb [--dotted.field=value ...]
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "clients/robot_daemon.h"
+#include "clients/session.h"
+#include "clients/udp_link.h"
+#include "proto/client.pb.h"
+#include "proto/logging.h"
+#include "proto/robot.h"
+#include "proto/textproto.h"
+
+namespace {
+
+morphd::clients::RobotDaemon* g_daemon = nullptr;
+void OnSignal(int) {
+  if (g_daemon) g_daemon->RequestStop();
+}
+
+void Usage(const morphd::proto::RobotDaemonConfig& defaults) {
+  std::printf(
+      "usage: morphd-robot [--config FILE] [--dotted.field=value ...]\n"
+      "  Drives one robot (Go1 or Stoch 5, real or simulated) with the policy served by a\n"
+      "  morphd server, keeping it safe when the server is late or gone.\n"
+      "  --config FILE  text-format RobotDaemonConfig (proto/client.proto); flags override it\n"
+      "  --session.server.host / .tcp_port are set in the file (repeated field).\n\nflags:\n%s",
+      morphd::DescribeFlags(defaults).c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace morphd;
+  std::vector<std::string> args(argv + 1, argv + argc);
+  proto::RobotDaemonConfig config;
+  try {
+    for (size_t i = 0; i < args.size(); ++i) {
+      if (args[i] == "--help" || args[i] == "-h") {
+        Usage(config);
+        return 0;
+      }
+    }
+    // --config first, then the flags over it.
+    std::vector<std::string> rest;
+    for (size_t i = 0; i < args.size(); ++i) {
+      if (args[i] == "--config" && i + 1 < args.size()) {
+        LoadTextProtoFile(args[++i], &config);
+      } else if (args[i].rfind("--config=", 0) == 0) {
+        LoadTextProtoFile(args[i].substr(9), &config);
+      } else {
+        rest.push_back(args[i]);
+      }
+    }
+    const auto left = ApplyFlagOverrides(&config, rest);
+    if (!left.empty()) {
+      std::fprintf(stderr, "morphd-robot: unexpected argument '%s' (--help)\n", left[0].c_str());
+      return 2;
+    }
+    log::Setup(config.log());
+    if (config.description().empty())
+      throw ConfigError("description: the robot description file is required");
+    const proto::RobotDescription robot = LoadRobotDescription(config.description());
+    if (config.session().server_size() == 0) config.mutable_session()->add_server();
+    clients::UdpLinkBackend backend(config.link(), clients::MakeCodec(config.robot(), config.link()));
+    clients::ClientSession session(config.session(), robot);
+    clients::RobotDaemon daemon(config, robot, &backend, &session);
+    g_daemon = &daemon;
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    const int rc = daemon.Run();
+    g_daemon = nullptr;
+    return rc;
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd-robot: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd-robot: %s\n", e.what());
+    return 1;
+  }
+}

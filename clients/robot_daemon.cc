@@ -1,0 +1,127 @@
+#include "clients/robot_daemon.h"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "proto/gait.h"
+#include "proto/logging.h"
+#include "proto/textproto.h"
+
+namespace morphd::clients {
+
+std::array<float, 3> ProjectedGravity(const std::array<float, 4>& q) {
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  // g_body = R^T (0, 0, -1): minus the world z axis seen in the trunk frame.
+  return {static_cast<float>(-2 * (x * z - w * y)), static_cast<float>(-2 * (y * z + w * x)),
+          static_cast<float>(-(1 - 2 * (x * x + y * y)))};
+}
+
+RobotDaemon::RobotDaemon(const proto::RobotDaemonConfig& config,
+                         const proto::RobotDescription& robot, RobotBackend* backend,
+                         ClientSession* session)
+    : config_(config),
+      robot_(robot),
+      backend_(backend),
+      session_(session),
+      safety_(config.safety(), robot) {
+  if (!(config.control_hz() > 0 && config.control_hz() <= 1000))
+    throw ConfigError("control_hz must be in (0, 1000]");
+  const auto gait = GaitFromName(config.gait());
+  if (!gait) throw ConfigError("gait must be trot, pronk, bound or pace, got '" + config.gait() + "'");
+  input_.profile = ProfileVector(robot.profile());
+  input_.command = {static_cast<float>(config.vx()), static_cast<float>(config.vy()),
+                    static_cast<float>(config.wz())};
+  input_.gait = GaitTheta(*gait);
+  default_ = DefaultJointAngles(robot);
+}
+
+void RobotDaemon::StatusLine(double t) {
+  const auto& c = safety_.counters();
+  const auto s = session_->counters();
+  const auto l = backend_->counters();
+  log::Get("robot")->info(
+      "t={:.1f}s state={} server={} answered={} late={} garbage={} sessions={} holds={} "
+      "ramps={} rejected={} roll={:.2f} pitch={:.2f} link sent={} recv={} bad={}",
+      t, SafetyStateName(safety_.state()), session_->server_index(), s.answered, s.late,
+      s.garbage + s.error_status, s.sessions,
+      c.entered[static_cast<int>(SafetyState::kHold)],
+      c.entered[static_cast<int>(SafetyState::kRampToSafe)], c.rejected_actions, state_.rpy[0],
+      state_.rpy[1], l.sent, l.received, l.bad_packets);
+}
+
+int RobotDaemon::Run(double first_state_timeout_s) {
+  auto logger = log::Get("robot");
+  backend_->Start();
+  session_->Start();
+  // Wait for the robot's first state: nothing is commanded before it is known.
+  const double t0 = MonotonicSeconds();
+  while (!backend_->ReadState(&state_)) {
+    if (stop_ || MonotonicSeconds() - t0 > first_state_timeout_s) {
+      logger->error("no state from the {} robot within {:.1f} s: check link.robot_host/port",
+                    backend_->name(), first_state_timeout_s);
+      session_->Stop();
+      backend_->Stop();
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  logger->info("{} robot state received; control loop at {} Hz", backend_->name(),
+               config_.control_hz());
+  const double period = 1.0 / config_.control_hz();
+  const double deadline = std::min(config_.session().answer_deadline_s(), 0.9 * period);
+  double next = MonotonicSeconds();
+  const double start = next;
+  double next_status = start + config_.status_every_s();
+  obs::StepState step;
+  while (!stop_ && (config_.duration_s() <= 0 || next - start < config_.duration_s())) {
+    const double tick = next;
+    const bool have = backend_->ReadState(&state_);
+    SafetyInput in;
+    in.state_ok = have;
+    in.q = state_.q;
+    in.roll = state_.rpy[0];
+    in.pitch = state_.rpy[1];
+    if (have) {
+      step.gravity = ProjectedGravity(state_.quaternion);
+      for (int j = 0; j < kNumJoints; ++j) {
+        step.joint_vel[j] = static_cast<float>(state_.dq[j]);
+        step.joint_pos_rel[j] = static_cast<float>(state_.q[j] - default_[j]);
+      }
+      history_.Push(step);
+      history_.Write(input_.history);
+    }
+    std::optional<obs::Action> answer;
+    if (have && safety_.state() != SafetyState::kStopped)
+      answer = session_->Exchange(input_, tick + deadline);
+    const JointCommand& cmd = safety_.Step(MonotonicSeconds(), in, answer ? &*answer : nullptr);
+    backend_->WriteCommand(cmd);
+    if (have) history_.RecordAction(safety_.applied_action());
+    ++ticks_;
+    const double now = MonotonicSeconds();
+    if (config_.status_every_s() > 0 && now >= next_status) {
+      StatusLine(now - start);
+      next_status += config_.status_every_s();
+    }
+    max_overrun_s_ = std::max(max_overrun_s_, now - (tick + period));
+    next += period;
+    if (now > next + period) next = now;  // far behind: skip, do not burst
+    const double sleep = next - MonotonicSeconds();
+    if (sleep > 0) std::this_thread::sleep_for(std::chrono::duration<double>(sleep));
+  }
+  // Leave the motors soft: zero stiffness, damping on, for a few inner-loop periods.
+  JointCommand soft = safety_.command();
+  soft.kp.fill(0);
+  soft.damping = true;
+  backend_->WriteCommand(soft);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  StatusLine(MonotonicSeconds() - start);
+  session_->Stop();
+  backend_->Stop();
+  logger->info("stopped after {} ticks (worst tick overrun {:.1f} ms)", ticks_, 1e3 * max_overrun_s_);
+  return 0;
+}
+
+}  // namespace morphd::clients

@@ -1,0 +1,396 @@
+#include "clients/session.h"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "proto/logging.h"
+#include "proto/textproto.h"
+
+namespace morphd::clients {
+namespace {
+
+uint64_t NowUs() {
+  return static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                   std::chrono::steady_clock::now().time_since_epoch())
+                                   .count());
+}
+
+// Non-blocking connect with a timeout; returns the fd or -1.
+int ConnectTcp(const sockaddr_in& to, double timeout_s, std::string* err) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) {
+    *err = std::strerror(errno);
+    return -1;
+  }
+  const int one = 1;
+  ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&to), sizeof to) != 0 &&
+      errno != EINPROGRESS) {
+    *err = std::strerror(errno);
+    ::close(fd);
+    return -1;
+  }
+  pollfd p{fd, POLLOUT, 0};
+  if (::poll(&p, 1, static_cast<int>(timeout_s * 1000)) != 1) {
+    *err = "connect timed out";
+    ::close(fd);
+    return -1;
+  }
+  int so = 0;
+  socklen_t n = sizeof so;
+  ::getsockopt(fd, SOL_SOCKET, SO_ERROR, &so, &n);
+  if (so != 0) {
+    *err = std::strerror(so);
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+bool SendAll(int fd, const std::string& bytes, double timeout_s) {
+  size_t off = 0;
+  const double end = MonotonicSeconds() + timeout_s;
+  while (off < bytes.size()) {
+    const ssize_t n = ::send(fd, bytes.data() + off, bytes.size() - off, MSG_NOSIGNAL);
+    if (n > 0) {
+      off += static_cast<size_t>(n);
+      continue;
+    }
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) return false;
+    const double left = end - MonotonicSeconds();
+    if (left <= 0) return false;
+    pollfd p{fd, POLLOUT, 0};
+    ::poll(&p, 1, std::max(1, static_cast<int>(left * 1000)));
+  }
+  return true;
+}
+
+bool SendControl(int fd, const proto::ControlMessage& m, double timeout_s) {
+  std::string out;
+  wire::AppendFrame(m, &out);
+  return SendAll(fd, out, timeout_s);
+}
+
+// Reads what is available (waiting up to timeout_s); false when the peer closed or failed.
+bool Pump(int fd, wire::FrameReader* reader, double timeout_s) {
+  pollfd p{fd, POLLIN, 0};
+  const int r = ::poll(&p, 1, std::max(0, static_cast<int>(timeout_s * 1000)));
+  if (r <= 0) return r == 0 || errno == EINTR;
+  char buf[4096];
+  const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+  if (n == 0) return false;
+  if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR;
+  reader->Append(std::string_view(buf, static_cast<size_t>(n)));
+  return true;
+}
+
+bool Retryable(proto::RefusalCode c) {
+  return c == proto::REFUSAL_SERVER_FULL || c == proto::REFUSAL_SHUTTING_DOWN ||
+         c == proto::REFUSAL_TIMEOUT;
+}
+
+}  // namespace
+
+ClientSession::ClientSession(const proto::SessionConfig& config,
+                             const proto::RobotDescription& robot)
+    : config_(config) {
+  if (config.server_size() == 0) throw ConfigError("session.server: at least one server is needed");
+  for (const auto& s : config.server())
+    if (s.host().empty() || s.tcp_port() == 0 || s.tcp_port() > 65535)
+      throw ConfigError("session.server: host must be set and tcp_port in [1, 65535]");
+  if (!(config.backoff_initial_s() > 0) || config.backoff_max_s() < config.backoff_initial_s())
+    throw ConfigError("session.backoff_initial_s must be > 0 and <= backoff_max_s");
+  if (!(config.failover_after_s() > 0)) throw ConfigError("session.failover_after_s must be > 0");
+  if (!(config.connect_timeout_s() > 0)) throw ConfigError("session.connect_timeout_s must be > 0");
+  if (!(config.heartbeat_s() > 0)) throw ConfigError("session.heartbeat_s must be > 0");
+  hello_.set_protocol_version(wire::kProtocolVersion);
+  hello_.set_client_name("morphd-robot " + robot.name());
+  *hello_.mutable_profile() = robot.profile();
+  hello_.set_credential(config.credential());
+  hello_.set_layout_version(obs::kLayoutVersion);
+  hello_.set_robot_name(robot.name());
+}
+
+ClientSession::~ClientSession() { Stop(); }
+
+void ClientSession::Start() {
+  if (running_) return;
+  udp_.Open("0.0.0.0", 0);
+  running_ = true;
+  thread_ = std::thread([this] { ControlLoop(); });
+}
+
+void ClientSession::Stop() {
+  if (!running_.exchange(false)) return;
+  if (thread_.joinable()) thread_.join();
+  udp_.Close();
+}
+
+uint64_t ClientSession::session_id() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return live_.id;
+}
+
+SessionCounters ClientSession::counters() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return counters_;
+}
+
+void ClientSession::ControlLoop() {
+  auto logger = log::Get("session");
+  const int n = config_.server_size();
+  int index = 0;
+  double backoff = config_.backoff_initial_s();
+  while (running_) {
+    server_index_ = index;
+    const bool opened = RunSession(index);
+    if (!running_) break;
+    if (opened) {
+      backoff = config_.backoff_initial_s();
+    } else {
+      // Sleep the back-off in small slices so that Stop() stays prompt.
+      const double until = MonotonicSeconds() + backoff;
+      while (running_ && MonotonicSeconds() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      backoff = std::min(2 * backoff, config_.backoff_max_s());
+    }
+    if (n > 1) {
+      index = (index + 1) % n;
+      std::lock_guard<std::mutex> lock(mu_);
+      ++counters_.failovers;
+      logger->info("trying server {} ({}:{}) next", index, config_.server(index).host(),
+                   config_.server(index).tcp_port());
+    }
+  }
+  server_index_ = -1;
+}
+
+bool ClientSession::RunSession(int index) {
+  auto logger = log::Get("session");
+  const auto& ep = config_.server(index);
+  const std::string where = ep.host() + ":" + std::to_string(ep.tcp_port());
+  sockaddr_in tcp{};
+  try {
+    tcp = ResolveIpv4(ep.host(), static_cast<uint16_t>(ep.tcp_port()));
+  } catch (const std::exception& e) {
+    logger->warn("no session with {}: {}", where, e.what());
+    return false;
+  }
+  std::string err;
+  const int fd = ConnectTcp(tcp, config_.connect_timeout_s(), &err);
+  if (fd < 0) {
+    std::lock_guard<std::mutex> lock(mu_);
+    const uint64_t k = ++counters_.connect_failures;
+    if (k <= 3 || k % 50 == 0) logger->warn("no session with {}: cannot connect (failure #{}): {}", where, k, err);
+    return false;
+  }
+  auto close_fd = [fd] { ::close(fd); };
+  proto::ControlMessage hello;
+  *hello.mutable_hello() = hello_;
+  if (!SendControl(fd, hello, config_.connect_timeout_s())) {
+    logger->warn("no session with {}: sending the hello failed", where);
+    close_fd();
+    return false;
+  }
+  wire::FrameReader reader;
+  std::string frame;
+  proto::ControlMessage msg;
+  const double hello_end = MonotonicSeconds() + config_.connect_timeout_s();
+  bool got = false;
+  while (!got) {
+    const double left = hello_end - MonotonicSeconds();
+    if (left <= 0 || !Pump(fd, &reader, left)) {
+      logger->warn("no session with {}: no reply within {:.2f} s", where, config_.connect_timeout_s());
+      close_fd();
+      return false;
+    }
+    const auto r = reader.Next(&frame);
+    if (r == wire::FrameReader::Result::kOversized) {
+      logger->warn("no session with {}: oversized frame", where);
+      close_fd();
+      return false;
+    }
+    if (r == wire::FrameReader::Result::kFrame) got = true;
+  }
+  if (!msg.ParseFromString(frame) || (!msg.has_session() && !msg.has_refusal())) {
+    logger->warn("no session with {}: reply to the hello is neither SessionInfo nor Refusal", where);
+    close_fd();
+    return false;
+  }
+  if (msg.has_refusal()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++counters_.refusals;
+    const auto& rf = msg.refusal();
+    if (Retryable(rf.code()))
+      logger->warn("no session with {}: refused ({}): {}; retrying later", where,
+                   proto::RefusalCode_Name(rf.code()), rf.message());
+    else
+      logger->error("no session with {}: refused ({}): {}; check this robot's configuration", where,
+                    proto::RefusalCode_Name(rf.code()), rf.message());
+    close_fd();
+    return false;
+  }
+  const auto& si = msg.session();
+  if (si.session_key().size() != wire::kKeySize || si.session_id() == 0 || si.udp_port() == 0 ||
+      si.udp_port() > 65535) {
+    logger->warn("no session with {}: SessionInfo without a valid key, id or UDP port", where);
+    close_fd();
+    return false;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    live_.id = si.session_id();
+    std::memcpy(live_.key.data(), si.session_key().data(), wire::kKeySize);
+    live_.udp = tcp;
+    live_.udp.sin_port = htons(static_cast<uint16_t>(si.udp_port()));
+    ++live_.generation;
+    ++counters_.sessions;
+  }
+  last_answer_s_ = MonotonicSeconds();
+  active_ = true;
+  logger->info("{} session opened with {} (model {}, deadline {} ms, UDP {})",
+               log::SessionTag(si.session_id()), where, si.model_identity(), si.deadline_ms(),
+               si.udp_port());
+  double heartbeat = std::min(config_.heartbeat_s(),
+                              si.heartbeat_interval_ms() > 0 ? si.heartbeat_interval_ms() / 2000.0
+                                                             : config_.heartbeat_s());
+  double next_beat = MonotonicSeconds();
+  std::string why = "stopped";
+  while (running_) {
+    if (MonotonicSeconds() >= next_beat) {
+      proto::ControlMessage hb;
+      hb.mutable_heartbeat()->set_client_time_us(NowUs());
+      if (!SendControl(fd, hb, 0.1)) {
+        why = "heartbeat send failed";
+        break;
+      }
+      next_beat = MonotonicSeconds() + heartbeat;
+    }
+    if (!Pump(fd, &reader, 0.01)) {
+      why = "server closed the connection";
+      break;
+    }
+    bool end = false;
+    for (;;) {
+      const auto r = reader.Next(&frame);
+      if (r == wire::FrameReader::Result::kNeedMore) break;
+      if (r == wire::FrameReader::Result::kOversized || !msg.ParseFromString(frame)) {
+        why = "malformed frame from server";
+        end = true;
+        break;
+      }
+      if (msg.has_goodbye()) {
+        why = "server said goodbye: " + msg.goodbye().reason();
+        end = true;
+        break;
+      }
+      if (msg.has_notice())
+        logger->info("{} notice {}: {}", log::SessionTag(si.session_id()),
+                     proto::NoticeKind_Name(msg.notice().kind()), msg.notice().message());
+    }
+    if (end) break;
+    const double silent = MonotonicSeconds() - last_answer_s_.load();
+    if (silent > config_.failover_after_s()) {
+      why = fmt::format("no answers for {:.2f} s", silent);
+      break;
+    }
+  }
+  if (!running_) {
+    proto::ControlMessage bye;
+    bye.mutable_goodbye()->set_reason("robot daemon stopping");
+    SendControl(fd, bye, 0.05);
+  }
+  active_ = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    live_.id = 0;
+  }
+  close_fd();
+  if (running_) logger->warn("{} session with {} ended: {}", log::SessionTag(si.session_id()), where, why);
+  else logger->info("{} session with {} ended: {}", log::SessionTag(si.session_id()), where, why);
+  return true;
+}
+
+std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input, double deadline_s) {
+  Live live;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    live = live_;
+  }
+  auto count = [this](uint64_t SessionCounters::*field) {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++(counters_.*field);
+  };
+  if (live.id == 0) {
+    count(&SessionCounters::late);
+    return std::nullopt;
+  }
+  if (live.generation != seen_generation_) {
+    seen_generation_ = live.generation;
+    sequence_ = 0;  // a new session numbers its observations afresh
+  }
+  obs_.Clear();
+  obs_.set_sequence(++sequence_);
+  obs_.set_client_send_time_us(NowUs());
+  for (float v : input.history) obs_.add_history(v);
+  for (float v : input.command) obs_.add_command(v);
+  for (float v : input.gait) obs_.add_gait(v);
+  obs_.SerializeToString(&payload_);
+  wire::SealDatagram(wire::DatagramKind::kObservation, live.id, live.key, payload_, &out_);
+  if (!udp_.SendTo(live.udp, std::span<const uint8_t>(
+                                 reinterpret_cast<const uint8_t*>(out_.data()), out_.size()))) {
+    count(&SessionCounters::late);
+    return std::nullopt;
+  }
+  count(&SessionCounters::sent);
+  uint8_t buf[wire::kMaxDatagram + 1];
+  while (true) {
+    const double left = deadline_s - MonotonicSeconds();
+    if (left <= 0) break;
+    const long n = udp_.Receive(buf, left, nullptr);
+    if (n <= 0) continue;
+    const auto d = std::span<const uint8_t>(buf, std::min<size_t>(n, sizeof buf));
+    wire::DatagramHeader h;
+    std::string_view pl;
+    if (static_cast<size_t>(n) > wire::kMaxDatagram ||
+        wire::PeekDatagram(d, wire::DatagramKind::kAction, &h) != wire::DatagramError::kNone ||
+        h.session_id != live.id || wire::OpenDatagram(d, live.key, &pl) != wire::DatagramError::kNone ||
+        !action_.ParseFromArray(pl.data(), static_cast<int>(pl.size()))) {
+      count(&SessionCounters::garbage);
+      continue;
+    }
+    if (action_.sequence() != sequence_) {  // an answer to an older tick, arriving too late
+      count(&SessionCounters::garbage);
+      continue;
+    }
+    const bool usable = (action_.status() == proto::ACTION_OK ||
+                         action_.status() == proto::ACTION_DEGRADED) &&
+                        action_.joint_targets_size() == obs::kActionDim;
+    if (!usable) {
+      count(&SessionCounters::error_status);
+      return std::nullopt;
+    }
+    obs::Action a;
+    for (int j = 0; j < obs::kActionDim; ++j) a[j] = action_.joint_targets(j);
+    last_answer_s_ = MonotonicSeconds();
+    count(&SessionCounters::answered);
+    return a;
+  }
+  count(&SessionCounters::late);
+  return std::nullopt;
+}
+
+}  // namespace morphd::clients

@@ -1,0 +1,92 @@
+// The client session with the policy server (proto/wire.proto, proto/README.md "Wire
+// protocol"): a control thread keeps a TCP session with the first reachable server of the
+// list (Hello -> SessionInfo, heartbeats, notices), reconnects with doubling back-off, and
+// fails over to the next server when the current one refuses, closes, or stops answering for
+// SessionConfig.failover_after_s; each new session starts its sequence numbers afresh. The
+// data plane (one UDP datagram each way per tick, HMAC as the server does) is driven by the
+// caller's control loop through Exchange().
+//
+// Thread-safety: Start/Stop by the owner; Exchange from one control thread; counters() and
+// connected() from any thread. Exchange never throws and never blocks past its deadline.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "clients/udp_socket.h"
+#include "proto/client.pb.h"
+#include "proto/observation.h"
+#include "proto/robot.pb.h"
+#include "proto/wire.h"
+#include "proto/wire.pb.h"
+
+namespace morphd::clients {
+
+struct SessionCounters {
+  uint64_t sessions = 0;       // sessions opened
+  uint64_t failovers = 0;      // switches to another server
+  uint64_t connect_failures = 0;
+  uint64_t refusals = 0;
+  uint64_t sent = 0;           // observations sent
+  uint64_t answered = 0;       // usable actions (OK / DEGRADED, 12 finite targets)
+  uint64_t late = 0;           // no usable answer by the deadline
+  uint64_t error_status = 0;   // answers without targets (SHED, DEADLINE_EXCEEDED, ...)
+  uint64_t garbage = 0;        // datagrams dropped: bad envelope, MAC, payload, wrong sequence
+};
+
+class ClientSession {
+ public:
+  // `robot` supplies the profile and name for the Hello. Throws ConfigError on a bad config
+  // (no servers, bad times).
+  ClientSession(const proto::SessionConfig& config, const proto::RobotDescription& robot);
+  ~ClientSession();
+
+  void Start();
+  void Stop();
+
+  // Sends this tick's observation and waits until `deadline_s` (monotonic) for its answer.
+  // Returns the 12 joint targets of an OK/DEGRADED answer, else nullopt (no session, late,
+  // error status, garbage). Non-finite targets are returned as they came: the safety layer
+  // (clients/safety.h) is the one place that judges them.
+  std::optional<obs::Action> Exchange(const obs::PolicyInput& input, double deadline_s);
+
+  bool connected() const { return active_.load(); }
+  int server_index() const { return server_index_.load(); }  // -1 when none
+  uint64_t session_id() const;
+  SessionCounters counters() const;
+
+ private:
+  struct Live {  // the data-plane view of the current session
+    uint64_t id = 0;
+    wire::SessionKey key{};
+    sockaddr_in udp{};
+    uint64_t generation = 0;
+  };
+  void ControlLoop();
+  // Runs one session on server `index` until it ends; false if it never opened.
+  bool RunSession(int index);
+
+  proto::SessionConfig config_;
+  proto::Hello hello_;
+  std::thread thread_;
+  std::atomic<bool> running_{false};
+  std::atomic<bool> active_{false};
+  std::atomic<int> server_index_{-1};
+  std::atomic<double> last_answer_s_{0};
+  mutable std::mutex mu_;
+  Live live_;                  // guarded by mu_
+  SessionCounters counters_;   // guarded by mu_
+  // Data plane state, owned by the Exchange thread.
+  UdpSocket udp_;
+  uint64_t seen_generation_ = 0;
+  uint64_t sequence_ = 0;
+  std::string out_, payload_;
+  proto::Observation obs_;
+  proto::Action action_;
+};
+
+}  // namespace morphd::clients

@@ -1,0 +1,126 @@
+#include "clients/robot_daemon.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <thread>
+
+#include "clients/udp_link.h"
+#include "tests/clients/fake_server.h"
+#include "tests/clients/test_robots.h"
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::clients {
+namespace {
+
+using testing::FakeServer;
+using testing::KinematicGo1;
+using RobotDaemonTest = morphd::testing::LogCheckedTest;
+
+TEST_F(RobotDaemonTest, GravityIsProjectedIntoTheTrunkFrame) {
+  auto g = ProjectedGravity({1, 0, 0, 0});
+  EXPECT_FLOAT_EQ(g[2], -1.f);
+  // Pitched nose-down by 90 degrees about +y: gravity points along the trunk's +x... (-x up).
+  const float s = std::sqrt(0.5f);
+  g = ProjectedGravity({s, 0, s, 0});
+  EXPECT_NEAR(g[0], 1.f, 1e-6);
+  EXPECT_NEAR(g[2], 0.f, 1e-6);
+  // Rolled left-side-up by 90 degrees about +x: gravity along the trunk's -y... (+y down).
+  g = ProjectedGravity({s, s, 0, 0});
+  EXPECT_NEAR(g[1], -1.f, 1e-6);
+}
+
+proto::RobotDaemonConfig DaemonConfig(const KinematicGo1& robot, const FakeServer& server) {
+  proto::RobotDaemonConfig c;
+  c.set_robot("go1");
+  c.mutable_link()->set_robot_port(robot.port());
+  c.mutable_link()->set_rate_hz(500);
+  auto* e = c.mutable_session()->add_server();
+  e->set_tcp_port(server.tcp_port());
+  c.mutable_safety()->set_stand_up_s(0.2);
+  c.mutable_safety()->set_hold_s(0.2);
+  c.mutable_safety()->set_ramp_s(0.5);
+  c.mutable_safety()->set_blend_s(0.3);
+  c.set_status_every_s(0);
+  return c;
+}
+
+// The whole daemon over the real Go1 wire and the real session: the server answers, stops
+// (killed), comes back. The robot holds, ramps to the crouch, then blends back to the policy.
+TEST_F(RobotDaemonTest, HoldsCrouchesAndResumesWhenTheServerDiesAndReturns) {
+  ExpectLog(spdlog::level::warn, "ramping to crouch");
+  ExpectLog(spdlog::level::warn, "safe pose reached");
+  ExpectLog(spdlog::level::warn, "no session with");
+  ExpectLog(spdlog::level::warn, "server closed the connection");
+  KinematicGo1 robot;
+  FakeServer server;
+  server.set_action_value(0.05f);
+  server.Start();
+  const auto desc = testing::Go1Description();
+  auto cfg = DaemonConfig(robot, server);
+  UdpLinkBackend backend(cfg.link(), MakeGo1Codec(true));
+  ClientSession session(cfg.session(), desc);
+  RobotDaemon daemon(cfg, desc, &backend, &session);
+  std::thread run([&] { EXPECT_EQ(daemon.Run(), 0); });
+  const auto& s = daemon.safety();
+  const int knee = JointIndex(Leg::kFL, JointKind::kKnee);
+  const double stand_knee = -1.5 + 0.05;
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  EXPECT_EQ(s.state(), SafetyState::kActive);
+  EXPECT_NEAR(robot.q(knee), stand_knee, 0.02);
+  server.Stop();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  EXPECT_EQ(s.state(), SafetyState::kSafe);
+  EXPECT_NEAR(robot.q(knee), s.safe_pose()[knee], 0.02);  // crouched
+  server.Start();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  EXPECT_EQ(s.state(), SafetyState::kActive);
+  EXPECT_NEAR(robot.q(knee), stand_knee, 0.02);
+  daemon.RequestStop();
+  run.join();
+  const auto& n = s.counters();
+  EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kStopped)], 0u);
+  EXPECT_GE(n.entered[static_cast<int>(SafetyState::kRampToSafe)], 1u);
+  EXPECT_GE(n.entered[static_cast<int>(SafetyState::kBlendBack)], 2u);
+  EXPECT_GT(backend.counters().received, 1000u);  // ~500 Hz inner loop over ~4 s
+  EXPECT_EQ(backend.counters().bad_packets, 0u);
+  EXPECT_GT(robot.commands(), 1000u);
+}
+
+TEST_F(RobotDaemonTest, ExcessiveTiltStopsTheRobot) {
+  ExpectLog(spdlog::level::err, "tilt roll=1.20");
+  KinematicGo1 robot;
+  FakeServer server;
+  server.Start();
+  const auto desc = testing::Go1Description();
+  auto cfg = DaemonConfig(robot, server);
+  UdpLinkBackend backend(cfg.link(), MakeGo1Codec(true));
+  ClientSession session(cfg.session(), desc);
+  RobotDaemon daemon(cfg, desc, &backend, &session);
+  std::thread run([&] { daemon.Run(); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  robot.set_roll(1.2f);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(daemon.safety().state(), SafetyState::kStopped);
+  EXPECT_EQ(daemon.safety().command().kp[0], 0.0);
+  daemon.RequestStop();
+  run.join();
+}
+
+TEST_F(RobotDaemonTest, NoRobotIsReportedNotHung) {
+  ExpectLog(spdlog::level::err, "no state from the go1 robot");
+  FakeServer server;
+  server.Start();
+  proto::RobotDaemonConfig cfg;
+  cfg.mutable_link()->set_robot_port(9);  // discard: nothing answers
+  cfg.mutable_session()->add_server()->set_tcp_port(server.tcp_port());
+  const auto desc = testing::Go1Description();
+  UdpLinkBackend backend(cfg.link(), MakeGo1Codec(true));
+  ClientSession session(cfg.session(), desc);
+  RobotDaemon daemon(cfg, desc, &backend, &session);
+  EXPECT_EQ(daemon.Run(0.3), 1);
+}
+
+}  // namespace
+}  // namespace morphd::clients

@@ -1,0 +1,85 @@
+// Shared test fixtures for the client tests: a Go1-like robot description and a kinematic
+// fake Go1 that speaks the real low-level UDP wire (clients/go1_wire.h): it answers every
+// LowCmd with a LowState whose joints follow the commanded targets through a first-order lag
+// (zero stiffness lets them sag toward the joint's lower limit). No physics: the simulated
+// robots of sim/bridge/ are the physical check.
+#pragma once
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "clients/go1_wire.h"
+#include "clients/udp_socket.h"
+#include "proto/robot.h"
+#include "proto/textproto.h"
+
+namespace morphd::testing {
+
+inline proto::RobotDescription Go1Description() {
+  proto::RobotDescription d;
+  ParseTextProto(R"pb(
+    name: "go1"
+    profile { body_length: 0.40 body_width: 0.13 abduction_length: 0.08 thigh_length: 0.23
+              shank_length: 0.24 base_mass: 4.8 abduction_mass: 0.51 thigh_mass: 0.89
+              shank_mass: 0.16 }
+    foot_radius: 0.02
+    abduction { lower: -0.803 upper: 0.803 effort: 23.7 velocity: 30.1 default_angle: 0.1 kp: 80 kd: 2 }
+    hip { lower: -1.047 upper: 4.189 effort: 23.7 velocity: 30.1 default_angle: 0.8 kp: 80 kd: 2 }
+    rear_hip_default_angle: 1.0
+    knee { lower: -2.697 upper: -0.916 effort: 35.55 velocity: 20.06 default_angle: -1.5 kp: 80 kd: 2 }
+  )pb", "go1", &d);
+  return d;
+}
+
+class KinematicGo1 {
+ public:
+  KinematicGo1() {
+    socket_.Open("127.0.0.1", 0);
+    const JointArray q0 = DefaultJointAngles(Go1Description());
+    for (int j = 0; j < kNumJoints; ++j) q_[j] = q0[j];
+    running_ = true;
+    thread_ = std::thread([this] { Loop(); });
+  }
+  ~KinematicGo1() {
+    running_ = false;
+    thread_.join();
+  }
+  uint16_t port() const { return socket_.local_port(); }
+  double q(int j) const { return q_[j].load(); }
+  void set_roll(float r) { roll_ = r; }
+  uint64_t commands() const { return commands_; }
+
+ private:
+  void Loop() {
+    uint8_t buf[2048];
+    while (running_) {
+      sockaddr_in from{};
+      const long n = socket_.Receive(buf, 0.01, &from);
+      if (n <= 0) continue;
+      clients::go1::LowCmd cmd;
+      if (!clients::go1::DecodeLowCmd(std::span<const uint8_t>(buf, n), &cmd).empty()) continue;
+      ++commands_;
+      clients::go1::LowState st;
+      st.rpy = {roll_.load(), 0.f, 0.f};
+      for (int j = 0; j < kNumJoints; ++j) {
+        const auto& m = cmd.motor[clients::go1::WireMotorOfJoint(j)];
+        double q = q_[j];
+        q += (m.kp > 0 ? 0.2 * (m.q - q) : -0.001);  // 2 ms per command: a lag of ~10 ms
+        q_[j] = q;
+        st.motor[clients::go1::WireMotorOfJoint(j)].q = static_cast<float>(q);
+      }
+      std::array<uint8_t, clients::go1::kLowStateSize> out{};
+      clients::go1::EncodeLowState(st, out);
+      socket_.SendTo(from, out);
+    }
+  }
+  clients::UdpSocket socket_;
+  std::thread thread_;
+  std::atomic<bool> running_{false};
+  std::array<std::atomic<double>, kNumJoints> q_{};
+  std::atomic<float> roll_{0.f};
+  std::atomic<uint64_t> commands_{0};
+};
+
+}  // namespace morphd::testing
