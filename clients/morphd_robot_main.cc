@@ -30,6 +30,7 @@ void Usage(const morphd::proto::RobotDaemonConfig& defaults) {
       "  Drives one robot (Go1 or Stoch 5, real or simulated) with the policy served by a\n"
       "  morphd server, keeping it safe when the server is late or gone.\n"
       "  --config FILE  text-format RobotDaemonConfig (proto/client.proto); flags override it\n"
+      "  --check        validate the config and the robot description, then exit\n"
       "  --session.server.host / .tcp_port are set in the file (repeated field).\n\nflags:\n%s",
       morphd::DescribeFlags(defaults).c_str());
 }
@@ -49,8 +50,11 @@ int main(int argc, char** argv) {
     }
     // --config first, then the flags over it.
     std::vector<std::string> rest;
+    bool check_only = false;
     for (size_t i = 0; i < args.size(); ++i) {
-      if (args[i] == "--config" && i + 1 < args.size()) {
+      if (args[i] == "--check") {
+        check_only = true;
+      } else if (args[i] == "--config" && i + 1 < args.size()) {
         LoadTextProtoFile(args[++i], &config);
       } else if (args[i].rfind("--config=", 0) == 0) {
         LoadTextProtoFile(args[i].substr(9), &config);
@@ -68,6 +72,15 @@ int main(int argc, char** argv) {
       throw ConfigError("description: the robot description file is required");
     const proto::RobotDescription robot = LoadRobotDescription(config.description());
     if (config.session().server_size() == 0) config.mutable_session()->add_server();
+    if (check_only) {
+      // Constructs everything (validating every field) without opening a socket.
+      clients::UdpLinkBackend backend(config.link(), clients::MakeCodec(config.robot(), config.link()));
+      clients::ClientSession session(config.session(), robot);
+      clients::RobotDaemon daemon(config, robot, &backend, &session);
+      std::printf("morphd-robot: config ok (%s, %d server(s), %s)\n", config.robot().c_str(),
+                  config.session().server_size(), robot.name().c_str());
+      return 0;
+    }
     clients::UdpLinkBackend backend(config.link(), clients::MakeCodec(config.robot(), config.link()));
     clients::ClientSession session(config.session(), robot);
     clients::RobotDaemon daemon(config, robot, &backend, &session);

@@ -3,7 +3,7 @@
 # `morphd` CLI needs to the global property MORPHD_CLI_LIBS
 # (set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::x)). models/, server/ and clients/
 # do the same for their verbs.
-foreach(sub world experts farm eval)
+foreach(sub world experts farm eval bridge)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

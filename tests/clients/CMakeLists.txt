@@ -10,3 +10,18 @@ morphd_test(clients_session_test
 morphd_test(clients_robot_daemon_test
   SOURCES robot_daemon_test.cc
   DEPS morphd::robot_client GTest::gtest_main)
+
+# The shipped deploy configs parse and validate (real robots' descriptions taken from the tree).
+if(EXISTS ${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
+foreach(cfg go1 stoch5 sim-go1 sim-stoch5)
+  string(REGEX REPLACE "^sim-" "" _robot ${cfg})
+  add_test(NAME clients.deploy_config_${cfg}
+    COMMAND morphd-robot --check --config ${PROJECT_SOURCE_DIR}/deploy/${cfg}.txtpb
+            --description=${PROJECT_SOURCE_DIR}/sim/robots/${_robot}.txtpb --log.file=)
+  set_tests_properties(clients.deploy_config_${cfg} PROPERTIES PASS_REGULAR_EXPRESSION "config ok")
+endforeach()
+add_test(NAME clients.daemon_names_a_bad_flag COMMAND morphd-robot --check --safety.ramp_s=0
+         --description=${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
+set_tests_properties(clients.daemon_names_a_bad_flag PROPERTIES
+  PASS_REGULAR_EXPRESSION "ramp_s must be > 0")
+endif()

@@ -1,0 +1,10 @@
+# Simulated robots behind their real robots' wires (sim::World + the clients' wire codecs), and
+# the `morphd sim-robot` verb.
+if(NOT TARGET morphd_sim_world)
+  return()  # sim/world not in this tree yet
+endif()
+morphd_library(sim_bridge
+  SOURCES sim_robot.cc cli.cc
+  DEPS morphd::sim_world morphd::robot_client morphd::proto Eigen3::Eigen
+)
+set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::sim_bridge)

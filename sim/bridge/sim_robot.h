@@ -1,0 +1,68 @@
+// A simulated robot behind its real robot's wire: a sim::World (Simbody) stepped in real time
+// that answers UDP exactly as the hardware's low-level controller does, so `morphd-robot`
+// drives it with the code path it uses on hardware:
+//   go1:    Unitree low-level UDP, LowCmd (614 bytes) in, LowState (807 bytes) out, one state
+//           per command, SDK checksum (clients/go1_wire.h);
+//   stoch5: morphd's Stoch 5 UDP layout (clients/stoch5_wire.h).
+// Each command sets the absolute joint targets and PD gains (kp, kd per joint) that the world's
+// PD holds from the next 20 ms control step on (World::StepAbsolute, World::SetPdGains); the
+// state answered is the latest step's. Until the first command the robot holds its default
+// posture with the description's gains (as if its own controller had stood it up).
+// Not thread-safe apart from stats() and RequestStop(); Run() on one thread.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "proto/robot.pb.h"
+
+namespace morphd::sim {
+
+struct SimRobotOptions {
+  std::string wire = "go1";          // go1 | stoch5
+  std::string bind_host = "127.0.0.1";
+  uint16_t port = 8007;              // UDP port the simulated controller listens on
+  double duration_s = 0;             // wall seconds to run, 0 = until RequestStop()
+  double slope_deg = 0;              // terrain incline
+  uint64_t seed = 0;
+  double status_every_s = 1.0;       // one status line this often (0 = never)
+};
+
+struct SimRobotStats {
+  double sim_time = 0;              // s simulated
+  double wall_time = 0;             // s of running
+  double base_height = 0;           // m, now
+  double min_height = 1e9;          // m, lowest trunk height after the first command
+  double max_tilt = 0;              // rad, largest |roll| or |pitch| so far
+  double x = 0, y = 0;              // m, trunk position in the world now
+  double start_x = 0;               // m, trunk x at the first command
+  double vx_body = 0;               // m/s, forward velocity now (ground truth)
+  bool fallen = false;              // ever fallen this run
+  std::string fall_reason;
+  uint64_t commands = 0, bad_packets = 0, steps = 0;
+  double max_kp = 0;                // N m/rad, largest stiffness of the last command
+};
+
+class SimRobot {
+ public:
+  // Throws std::invalid_argument / ConfigError on a bad robot or wire, std::runtime_error
+  // when the port cannot be bound.
+  SimRobot(const SimRobotOptions& options, const proto::RobotDescription& robot);
+  ~SimRobot();
+  void Run();
+  void RequestStop() { stop_ = true; }
+  SimRobotStats stats() const;
+  uint16_t port() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::atomic<bool> stop_{false};
+  mutable std::mutex mu_;
+  SimRobotStats stats_;  // guarded by mu_
+};
+
+}  // namespace morphd::sim
