@@ -24,3 +24,11 @@ morphd_library(models
 target_compile_options(morphd_models PUBLIC ${MORPHD_MODELS_ARCH_FLAGS})
 # The kernels are written as a*b + c; let the compiler fuse them into FMA instructions.
 set_source_files_properties(kernels.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")
+
+# The trainer (hand-written backprop, Adam, EMA, checkpoints). Server and clients never link it.
+morphd_library(trainer
+  SOURCES trainer.cc
+  DEPS morphd::models
+)
+# Element-wise optimiser loops must round the same in their vector and scalar iterations.
+set_source_files_properties(trainer.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")

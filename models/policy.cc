@@ -11,6 +11,7 @@
 
 #include "models/kernels.h"
 #include "models/layout.h"
+#include "models/sampler.h"
 #include "proto/version.h"
 
 namespace morphd::models {
@@ -67,8 +68,7 @@ struct Policy::Packed {
   std::vector<Buffer> wp;      // wp[l]
   std::vector<Buffer> bias;    // padded biases of layers 1..L-1 (bias[0] unused)
   int out_pad = 16;            // padded action width
-  // DDPM per-step constants (float): 1/sqrt(alpha_k), beta_k/sqrt(1-abar_k), sqrt(beta_k).
-  std::vector<float> c_inv_sqrt_alpha, c_eps, c_sigma;
+  std::vector<DdpmCoeffs> ddpm;  // per timestep
 
   const float* P(int idx) const { return params.data() + L.tensors[idx].offset; }
   MapRowMat M(int idx) const {
@@ -128,12 +128,7 @@ std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file
     std::memcpy(k.bias[l].data(), k.P(L.mlp_b[l]), sizeof(float) * out);
   }
   k.out_pad = kernels::PaddedOut(L.action_dim);
-  for (int t = 0; t < K; ++t) {
-    const Schedule& s = P.schedule_;
-    k.c_inv_sqrt_alpha.push_back(static_cast<float>(1.0 / std::sqrt(s.alpha(t))));
-    k.c_eps.push_back(static_cast<float>(s.beta(t) / std::sqrt(1.0 - s.alpha_bar(t))));
-    k.c_sigma.push_back(static_cast<float>(std::sqrt(s.beta(t))));
-  }
+  for (int t = 0; t < K; ++t) k.ddpm.push_back(MakeDdpmCoeffs(P.schedule_, t));
   // Meta: everything but the tensor data.
   P.meta_ = file;
   for (auto& t : *P.meta_.mutable_tensors()) t.clear_data();
@@ -456,33 +451,11 @@ void Workspace::Impl::Update(const Policy& p, int bi) {
   }
   const int* trow = ts.data() + static_cast<size_t>(row) * K;
   const int t = trow[pos[row]];
-  Rng& g = rng[row];
   if (!ddim[row]) {
-    // DDPM (eq. 3): x_{t-1} = (x_t - beta/sqrt(1-abar) eps) / sqrt(alpha) + sigma z.
-    const float ca = k.c_inv_sqrt_alpha[t], ce = k.c_eps[t], cs = k.c_sigma[t];
-    for (int i = 0; i < A; ++i) {
-      float v = ca * (xr[i] - ce * eps[i]);
-      if (t > 0) v += cs * static_cast<float>(g.Normal());
-      xr[i] = v;
-    }
+    DdpmUpdate(k.ddpm[t], xr, eps, A, rng[row]);
   } else {
-    // DDIM: predict x0, then move to the previous timestep of this row's schedule.
-    const Schedule& s = p.schedule();
     const int tp = pos[row] + 1 < n_ts[row] ? trow[pos[row] + 1] : -1;
-    const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(tp);
-    const double sigma = eta[row] == 0.f ? 0.0
-                         : eta[row] * std::sqrt((1 - abp) / (1 - ab)) * std::sqrt(1 - ab / abp);
-    const float sa = static_cast<float>(std::sqrt(ab)), s1a = static_cast<float>(std::sqrt(1 - ab));
-    const float sap = static_cast<float>(std::sqrt(abp));
-    const float cdir = static_cast<float>(std::sqrt(std::max(0.0, 1 - abp - sigma * sigma)));
-    const float clip = static_cast<float>(s.ddim_clip());
-    for (int i = 0; i < A; ++i) {
-      float x0 = (xr[i] - s1a * eps[i]) / sa;
-      if (clip > 0) x0 = std::clamp(x0, -clip, clip);
-      float v = sap * x0 + cdir * eps[i];
-      if (sigma > 0) v += static_cast<float>(sigma * g.Normal());
-      xr[i] = v;
-    }
+    DdimUpdate(MakeDdimCoeffs(p.schedule(), t, tp, eta[row]), xr, eps, A, rng[row]);
   }
   ++pos[row];
 }
@@ -636,28 +609,12 @@ bool SampleReference(const Policy& p, const obs::PolicyInput& in, const SampleOp
       x = act;
       break;
     }
-    const Schedule& s = p.schedule();
     if (opt.kind == SamplerKind::kDdpm) {
-      for (int i = 0; i < L.action_dim; ++i) {
-        float v = k.c_inv_sqrt_alpha[t] * (x[i] - k.c_eps[t] * act[i]);
-        if (t > 0) v += k.c_sigma[t] * static_cast<float>(rng.Normal());
-        x[i] = v;
-      }
+      DdpmUpdate(MakeDdpmCoeffs(p.schedule(), t), x.data(), act.data(), L.action_dim, rng);
     } else {
       const int tp = si + 1 < ts.size() ? ts[si + 1] : -1;
-      const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(tp);
-      const double sigma = opt.eta == 0.f ? 0.0
-                           : opt.eta * std::sqrt((1 - abp) / (1 - ab)) * std::sqrt(1 - ab / abp);
-      for (int i = 0; i < L.action_dim; ++i) {
-        float x0 = (x[i] - static_cast<float>(std::sqrt(1 - ab)) * act[i]) /
-                   static_cast<float>(std::sqrt(ab));
-        if (s.ddim_clip() > 0)
-          x0 = std::clamp(x0, -static_cast<float>(s.ddim_clip()), static_cast<float>(s.ddim_clip()));
-        float v = static_cast<float>(std::sqrt(abp)) * x0 +
-                  static_cast<float>(std::sqrt(std::max(0.0, 1 - abp - sigma * sigma))) * act[i];
-        if (sigma > 0) v += static_cast<float>(sigma * rng.Normal());
-        x[i] = v;
-      }
+      DdimUpdate(MakeDdimCoeffs(p.schedule(), t, tp, opt.eta), x.data(), act.data(), L.action_dim,
+                 rng);
     }
   }
   bool finite = true;

@@ -1,0 +1,58 @@
+// The per-row denoising updates, shared by the batched Workspace, the reference path and the
+// sampler tests (which drive them with an analytic noise predictor). Normalised units.
+//   DDPM (paper eq. 3): x_{t-1} = (x_t - beta_t / sqrt(1 - abar_t) eps) / sqrt(alpha_t) + sigma_t z,
+//                       sigma_t = sqrt(beta_t), no noise at t = 0.
+//   DDIM (Song et al.): x0 = (x_t - sqrt(1 - abar_t) eps) / sqrt(abar_t)  (optionally clipped),
+//                       x_prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev - s^2) eps + s z,
+//                       s = eta sqrt((1 - abar_prev)/(1 - abar_t)) sqrt(1 - abar_t/abar_prev).
+// Pure functions; no allocation.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+
+#include "models/rng.h"
+#include "models/schedule.h"
+
+namespace morphd::models {
+
+struct DdpmCoeffs {
+  float inv_sqrt_alpha, eps_scale, sigma;
+};
+inline DdpmCoeffs MakeDdpmCoeffs(const Schedule& s, int t) {
+  return {static_cast<float>(1.0 / std::sqrt(s.alpha(t))),
+          static_cast<float>(s.beta(t) / std::sqrt(1.0 - s.alpha_bar(t))),
+          t > 0 ? static_cast<float>(std::sqrt(s.beta(t))) : 0.f};
+}
+// x <- DDPM step; draws one normal per value from rng when sigma > 0.
+inline void DdpmUpdate(const DdpmCoeffs& c, float* x, const float* eps, int n, Rng& rng) {
+  for (int i = 0; i < n; ++i) {
+    float v = c.inv_sqrt_alpha * (x[i] - c.eps_scale * eps[i]);
+    if (c.sigma > 0.f) v += c.sigma * static_cast<float>(rng.Normal());
+    x[i] = v;
+  }
+}
+
+struct DdimCoeffs {
+  float sqrt_ab, sqrt_1mab, sqrt_ab_prev, dir, sigma, clip;
+};
+inline DdimCoeffs MakeDdimCoeffs(const Schedule& s, int t, int t_prev, float eta) {
+  const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(t_prev);
+  const double sigma =
+      eta == 0.f ? 0.0 : eta * std::sqrt((1 - abp) / (1 - ab)) * std::sqrt(1 - ab / abp);
+  return {static_cast<float>(std::sqrt(ab)), static_cast<float>(std::sqrt(1 - ab)),
+          static_cast<float>(std::sqrt(abp)),
+          static_cast<float>(std::sqrt(std::max(0.0, 1 - abp - sigma * sigma))),
+          static_cast<float>(sigma), static_cast<float>(s.ddim_clip())};
+}
+inline void DdimUpdate(const DdimCoeffs& c, float* x, const float* eps, int n, Rng& rng) {
+  for (int i = 0; i < n; ++i) {
+    float x0 = (x[i] - c.sqrt_1mab * eps[i]) / c.sqrt_ab;
+    if (c.clip > 0.f) x0 = std::clamp(x0, -c.clip, c.clip);
+    float v = c.sqrt_ab_prev * x0 + c.dir * eps[i];
+    if (c.sigma > 0.f) v += c.sigma * static_cast<float>(rng.Normal());
+    x[i] = v;
+  }
+}
+
+}  // namespace morphd::models

@@ -1,0 +1,343 @@
+#include "models/trainer.h"
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <numeric>
+#include <stdexcept>
+
+#include "models/model_file.h"
+#include "proto/logging.h"
+#include "proto/version.h"
+
+namespace morphd::models {
+namespace {
+constexpr char kCheckpointMagic[8] = {'M', 'O', 'R', 'P', 'H', 'D', 'C', '\0'};
+
+std::string Eta(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  const long s = static_cast<long>(seconds + 0.5);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", s / 3600, (s / 60) % 60, s % 60);
+  return buf;
+}
+}  // namespace
+
+void TrainData::Add(const obs::PolicyInput& in, std::span<const float, obs::kActionDim> action) {
+  const int n = size();
+  const int D = obs::kHistoryDim + obs::kProfileDim + obs::kCommandDim + obs::kGaitDim;
+  if (inputs.rows() == 0) inputs.resize(D, 0), actions.resize(obs::kActionDim, 0);
+  inputs.conservativeResize(D, n + 1);
+  actions.conservativeResize(obs::kActionDim, n + 1);
+  int o = 0;
+  for (float v : in.history) inputs(o++, n) = v;
+  for (float v : in.profile) inputs(o++, n) = v;
+  for (float v : in.command) inputs(o++, n) = v;
+  for (float v : in.gait) inputs(o++, n) = v;
+  for (int i = 0; i < obs::kActionDim; ++i) actions(i, n) = action[i];
+}
+
+std::string TrainData::Digest() const {
+  uint64_t h = Fnv1a64(inputs.data(), sizeof(float) * inputs.size());
+  h = Fnv1a64(actions.data(), sizeof(float) * actions.size(), h);
+  return Hex64(h);
+}
+
+void AdamStep(double lr, double b1, double b2, double eps, int64_t t, float* p, const float* g,
+              float* m, float* v, size_t n) {
+  const double c1 = 1.0 - std::pow(b1, static_cast<double>(t));
+  const double c2 = 1.0 - std::pow(b2, static_cast<double>(t));
+  // Per element in double (exact coefficients), stored as float. trainer.cc is compiled with
+  // -ffp-contract=off so vectorised and scalar iterations round alike (bit-exact resume).
+  for (size_t i = 0; i < n; ++i) {
+    const double mi = b1 * m[i] + (1.0 - b1) * g[i];
+    const double vi = b2 * v[i] + (1.0 - b2) * double(g[i]) * g[i];
+    m[i] = static_cast<float>(mi);
+    v[i] = static_cast<float>(vi);
+    p[i] = static_cast<float>(p[i] - lr * (mi / c1) / (std::sqrt(vi / c2) + eps));
+  }
+}
+
+double EmaDecay(int64_t step, double max_decay) {
+  return std::min(max_decay, 1.0 - std::pow(1.0 + static_cast<double>(step), -0.75));
+}
+
+Trainer::Trainer(const proto::ModelArchitecture& arch, const proto::DiffusionSchedule& schedule,
+                 const proto::TrainConfig& config, TrainData data)
+    : arch_(arch),
+      schedule_config_(schedule),
+      config_(config),
+      layout_(MakeLayout(arch)),
+      schedule_(schedule),
+      data_(std::move(data)),
+      rng_(config.seed()),
+      net_(layout_) {
+  const Layout& L = layout_;
+  const int N = data_.size();
+  if (data_.inputs.rows() != L.input_dim || data_.actions.rows() != L.action_dim ||
+      data_.actions.cols() != N)
+    throw std::invalid_argument("training data must be " + std::to_string(L.input_dim) +
+                                " x N inputs and " + std::to_string(L.action_dim) +
+                                " x N actions");
+  if (N < 2) throw std::invalid_argument("training data needs at least 2 samples");
+  if (!data_.inputs.allFinite() || !data_.actions.allFinite())
+    throw std::invalid_argument("training data holds non-finite values");
+  if (config_.batch() < 1) throw std::invalid_argument("train.batch must be >= 1");
+  if (!(config_.lr() > 0)) throw std::invalid_argument("train.lr must be > 0");
+  if (!(config_.val_fraction() >= 0 && config_.val_fraction() < 1))
+    throw std::invalid_argument("train.val_fraction must be in [0, 1)");
+  digest_ = data_.Digest();
+  // Validation split: a seeded shuffle.
+  std::vector<int> idx(N);
+  std::iota(idx.begin(), idx.end(), 0);
+  Rng split(config_.seed() ^ 0x53504c4954ull);
+  for (int i = N - 1; i > 0; --i) std::swap(idx[i], idx[split.Below(i + 1)]);
+  int n_val = std::min<int>(static_cast<int>(N * config_.val_fraction()), config_.val_max());
+  n_val = std::min(n_val, N - 1);
+  val_idx_.assign(idx.begin(), idx.begin() + n_val);
+  train_idx_.assign(idx.begin() + n_val, idx.end());
+  // Normalisation fitted on the training split.
+  auto fit = [&](const Eigen::MatrixXf& x, std::vector<float>* mean, std::vector<float>* sd) {
+    const int D = static_cast<int>(x.rows());
+    mean->assign(D, 0.f);
+    sd->assign(D, 1.f);
+    for (int d = 0; d < D; ++d) {
+      double s = 0, s2 = 0;
+      for (int j : train_idx_) s += x(d, j);
+      const double mu = s / train_idx_.size();
+      for (int j : train_idx_) s2 += (x(d, j) - mu) * (x(d, j) - mu);
+      const double var = s2 / train_idx_.size();
+      (*mean)[d] = static_cast<float>(mu);
+      (*sd)[d] = var > 1e-12 ? static_cast<float>(std::sqrt(var)) : 1.f;  // constant: unit
+    }
+  };
+  fit(data_.inputs, &in_mean_, &in_std_);
+  fit(data_.actions, &act_mean_, &act_std_);
+  z_ = data_.inputs;
+  for (int d = 0; d < L.input_dim; ++d)
+    z_.row(d) = (z_.row(d).array() - in_mean_[d]) / in_std_[d];
+  a_ = data_.actions;
+  for (int d = 0; d < L.action_dim; ++d)
+    a_.row(d) = (a_.row(d).array() - act_mean_[d]) / act_std_[d];
+  // Parameters and optimiser state.
+  params_.resize(L.total);
+  InitParams(L, config_.seed(), params_.data());
+  grad_.assign(L.total, 0.f);
+  m_.assign(L.total, 0.f);
+  v_.assign(L.total, 0.f);
+  ema_ = params_;
+}
+
+void Trainer::MakeBatch(const std::vector<int>& idx, Rng& rng, Batch<float>* b) const {
+  const Layout& L = layout_;
+  const int n = static_cast<int>(idx.size());
+  b->z.resize(L.input_dim, n);
+  b->target.resize(L.action_dim, n);
+  if (L.diffusion) {
+    b->x.resize(L.action_dim, n);
+    b->s.resize(1, n);
+  }
+  const int K = schedule_.steps();
+  for (int j = 0; j < n; ++j) {
+    b->z.col(j) = z_.col(idx[j]);
+    if (!L.diffusion) {
+      b->target.col(j) = a_.col(idx[j]);
+      continue;
+    }
+    const int k = static_cast<int>(rng.Below(K));
+    const float sa = static_cast<float>(std::sqrt(schedule_.alpha_bar(k)));
+    const float s1 = static_cast<float>(std::sqrt(1.0 - schedule_.alpha_bar(k)));
+    for (int i = 0; i < L.action_dim; ++i) {
+      const float e = static_cast<float>(rng.Normal());
+      b->target(i, j) = e;
+      b->x(i, j) = sa * a_(i, idx[j]) + s1 * e;
+    }
+    b->s(0, j) = static_cast<float>(k) / K;
+  }
+}
+
+double Trainer::Step() {
+  const int B = config_.batch();
+  batch_idx_.resize(B);
+  for (int j = 0; j < B; ++j) batch_idx_[j] = train_idx_[rng_.Below(train_idx_.size())];
+  MakeBatch(batch_idx_, rng_, &batch_);
+  const double loss = net_.Loss(params_.data(), batch_, grad_.data());
+  // Global gradient-norm clip.
+  if (config_.grad_clip() > 0) {
+    double sq = 0;
+    for (float g : grad_) sq += double(g) * g;
+    const double norm = std::sqrt(sq);
+    if (norm > config_.grad_clip()) {
+      const float s = static_cast<float>(config_.grad_clip() / norm);
+      for (float& g : grad_) g *= s;
+    }
+  }
+  ++step_;
+  AdamStep(config_.lr(), config_.beta1(), config_.beta2(), config_.adam_eps(), step_,
+           params_.data(), grad_.data(), m_.data(), v_.data(), params_.size());
+  if (config_.ema()) {
+    const float d = static_cast<float>(EmaDecay(step_ - 1, config_.ema_max_decay()));
+    for (size_t i = 0; i < params_.size(); ++i) ema_[i] = d * ema_[i] + (1.f - d) * params_[i];
+  } else {
+    ema_ = params_;
+  }
+  last_loss_ = loss;
+  return loss;
+}
+
+double Trainer::ValidationLoss(bool use_ema) const {
+  if (val_idx_.empty()) return std::nan("");
+  if (!val_net_) val_net_ = std::make_unique<Network<float>>(layout_);
+  Rng rng(config_.seed() ^ 0x56414cull);  // fixed noise and timesteps
+  double sum = 0;
+  int count = 0;
+  const int chunk = 2048;
+  Batch<float> b;
+  for (size_t s = 0; s < val_idx_.size(); s += chunk) {
+    const std::vector<int> idx(val_idx_.begin() + s,
+                               val_idx_.begin() + std::min(val_idx_.size(), s + chunk));
+    MakeBatch(idx, rng, &b);
+    sum += val_net_->Loss((use_ema ? ema_ : params_).data(), b, nullptr) * idx.size();
+    count += static_cast<int>(idx.size());
+  }
+  return sum / count;
+}
+
+void Trainer::Run(int64_t stop_after) {
+  auto log = log::Get("train");
+  const int64_t total = config_.steps();
+  const int64_t start = step_;
+  log->info("training {} ({}): {} train / {} validation samples, batch {}, lr {}, steps {} -> {}",
+            arch_.name(), arch_.diffusion() ? "DDPM" : "behaviour cloning", train_size(),
+            val_size(), config_.batch(), config_.lr(), step_, total);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last = t0;
+  int64_t last_step = step_;
+  while (step_ < total && (stop_after <= 0 || step_ - start < stop_after)) {
+    Step();
+    const bool at_log = config_.log_every() > 0 && (step_ % config_.log_every() == 0 || step_ == total);
+    if (at_log) {
+      const auto now = std::chrono::steady_clock::now();
+      const double dt = std::chrono::duration<double>(now - last).count();
+      const double rate = dt > 0 ? (step_ - last_step) * double(config_.batch()) / dt : 0;
+      const double elapsed = std::chrono::duration<double>(now - t0).count();
+      const double eta = (total - step_) * elapsed / double(step_ - start);
+      log->info("step {}/{} loss {:.5f} val {:.5f} | {:.0f} samples/s | ETA {}", step_, total,
+                last_loss_, ValidationLoss(true), rate, Eta(eta));
+      last = now;
+      last_step = step_;
+    }
+    if (config_.checkpoint_every() > 0 && !config_.checkpoint().empty() &&
+        step_ % config_.checkpoint_every() == 0)
+      SaveCheckpoint(config_.checkpoint());
+  }
+  if (!config_.checkpoint().empty()) SaveCheckpoint(config_.checkpoint());
+}
+
+proto::ModelFile Trainer::Export() const {
+  const Layout& L = layout_;
+  proto::ModelFile f;
+  f.set_format_version(kModelFormatVersion);
+  *f.mutable_architecture() = arch_;
+  *f.mutable_schedule() = schedule_config_;
+  auto* n = f.mutable_normalization();
+  for (int i = 0; i < L.input_dim; ++i) n->add_input_mean(in_mean_[i]), n->add_input_std(in_std_[i]);
+  for (int i = 0; i < L.action_dim; ++i)
+    n->add_action_mean(act_mean_[i]), n->add_action_std(act_std_[i]);
+  const ParamVector& w = config_.ema() ? ema_ : params_;
+  for (const TensorSpec& s : L.tensors) {
+    proto::Tensor* t = f.add_tensors();
+    t->set_name(s.name);
+    t->add_shape(s.rows);
+    if (s.cols) t->add_shape(s.cols);
+    t->mutable_data()->Add(w.begin() + static_cast<std::ptrdiff_t>(s.offset),
+                           w.begin() + static_cast<std::ptrdiff_t>(s.offset + s.size()));
+  }
+  auto* p = f.mutable_provenance();
+  p->set_dataset_digest(digest_);
+  p->set_dataset_samples(train_size());
+  p->set_train_steps(step_);
+  p->set_train_loss(last_loss_);
+  p->set_val_loss(ValidationLoss(config_.ema()));
+  p->set_source_revision(kSourceRevision);
+  p->set_seed(config_.seed());
+  p->set_created_unix(static_cast<int64_t>(std::time(nullptr)));
+  return f;
+}
+
+void Trainer::SaveCheckpoint(const std::string& path) const {
+  proto::TrainCheckpoint c;
+  *c.mutable_model() = Export();
+  c.mutable_model()->mutable_provenance()->set_created_unix(0);
+  *c.mutable_config() = config_;
+  c.set_step(step_);
+  c.mutable_params()->Add(params_.begin(), params_.end());
+  c.mutable_adam_m()->Add(m_.begin(), m_.end());
+  c.mutable_adam_v()->Add(v_.begin(), v_.end());
+  c.mutable_ema()->Add(ema_.begin(), ema_.end());
+  for (uint64_t w : rng_.State()) c.add_rng(w);
+  c.set_dataset_digest(digest_);
+  std::string payload;
+  c.SerializeToString(&payload);
+  WriteWholeFileAtomic(path, EncodeEnvelope(std::string_view(kCheckpointMagic, 8), payload));
+}
+
+void Trainer::Resume(const std::string& path) {
+  const std::string payload =
+      DecodeEnvelope(std::string_view(kCheckpointMagic, 8), ReadWholeFile(path), path);
+  proto::TrainCheckpoint c;
+  if (!c.ParseFromString(payload)) throw ModelFileError(path + ": not a TrainCheckpoint message");
+  if (c.dataset_digest() != digest_)
+    throw ModelFileError(path + ": checkpoint was trained on dataset " + c.dataset_digest() +
+                         ", this data is " + digest_);
+  if (c.model().architecture().SerializeAsString() != arch_.SerializeAsString())
+    throw ModelFileError(path + ": checkpoint architecture differs from the requested one");
+  const size_t n = params_.size();
+  if (static_cast<size_t>(c.params_size()) != n || static_cast<size_t>(c.adam_m_size()) != n ||
+      static_cast<size_t>(c.adam_v_size()) != n || static_cast<size_t>(c.ema_size()) != n ||
+      c.rng_size() != 6)
+    throw ModelFileError(path + ": checkpoint state has the wrong size");
+  params_.assign(c.params().begin(), c.params().end());
+  m_.assign(c.adam_m().begin(), c.adam_m().end());
+  v_.assign(c.adam_v().begin(), c.adam_v().end());
+  ema_.assign(c.ema().begin(), c.ema().end());
+  std::array<uint64_t, 6> st;
+  for (int i = 0; i < 6; ++i) st[i] = c.rng(i);
+  rng_.SetState(st);
+  step_ = c.step();
+}
+
+TrainData SyntheticData(int n, uint64_t seed, bool bimodal) {
+  TrainData d;
+  const int D = obs::kHistoryDim + obs::kProfileDim + obs::kCommandDim + obs::kGaitDim;
+  d.inputs.resize(D, n);
+  d.actions.resize(obs::kActionDim, n);
+  Rng rng(seed);
+  static const float prof[3][9] = {{0.40f, 0.13f, 0.08f, 0.23f, 0.24f, 4.80f, 0.51f, 0.89f, 0.16f},
+                                   {0.54f, 0.20f, 0.12f, 0.30f, 0.35f, 9.75f, 0.94f, 2.49f, 0.38f},
+                                   {0.67f, 0.26f, 0.135f, 0.35f, 0.35f, 38.07f, 2.61f, 4.88f, 1.5f}};
+  static const float gaits[4][3] = {{0.5f, 0, 0}, {0, 0, 0}, {0, 0.5f, 0}, {0, 0, 0.5f}};
+  for (int j = 0; j < n; ++j) {
+    const int robot = static_cast<int>(rng.Below(3));
+    const int gait = static_cast<int>(rng.Below(4));
+    const float vx = static_cast<float>(rng.Uniform());
+    const float wz = static_cast<float>(rng.Uniform() - 0.5);
+    int o = 0;
+    for (int i = 0; i < obs::kHistoryDim; ++i) d.inputs(o++, j) = static_cast<float>(0.3 * rng.Normal());
+    for (int i = 0; i < 9; ++i) d.inputs(o++, j) = prof[robot][i];
+    d.inputs(o++, j) = vx;
+    d.inputs(o++, j) = 0.f;
+    d.inputs(o++, j) = wz;
+    for (int i = 0; i < 3; ++i) d.inputs(o++, j) = gaits[gait][i];
+    const float sign = bimodal && rng.Uniform() < 0.5 ? -1.f : 1.f;
+    for (int i = 0; i < obs::kActionDim; ++i) {
+      const float base = 0.3f * vx * std::sin(1.0f + i + gait) + 0.2f * wz * (i % 3 == 0) +
+                         0.05f * robot + 0.1f * d.inputs(obs::kHistoryDim - 24 + i, j);
+      d.actions(i, j) = (bimodal ? sign * (0.4f + std::abs(base)) : base) +
+                        static_cast<float>(0.02 * rng.Normal());
+    }
+  }
+  return d;
+}
+
+}  // namespace morphd::models
