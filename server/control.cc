@@ -1,0 +1,322 @@
+#include "server/control.h"
+
+#include <asio/post.hpp>
+#include <asio/write.hpp>
+#include <sodium.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "proto/logging.h"
+#include "proto/robot.h"
+
+namespace morphd::server {
+namespace {
+
+uint64_t NowUs() {
+  return static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                   Clock::now().time_since_epoch())
+                                   .count());
+}
+
+// Constant-time comparison of two credentials of any lengths (compares their hashes).
+bool SameCredential(const std::string& a, const std::string& b) {
+  unsigned char ha[32], hb[32];
+  crypto_generichash(ha, sizeof ha, reinterpret_cast<const unsigned char*>(a.data()), a.size(),
+                     nullptr, 0);
+  crypto_generichash(hb, sizeof hb, reinterpret_cast<const unsigned char*>(b.data()), b.size(),
+                     nullptr, 0);
+  return sodium_memcmp(ha, hb, sizeof ha) == 0;
+}
+
+const char* RefusalName(proto::RefusalCode c) {
+  static thread_local std::string s;
+  s = proto::RefusalCode_Name(c);
+  return s.c_str();
+}
+
+}  // namespace
+
+ControlConnection::ControlConnection(asio::ip::tcp::socket socket, ServerCore* core,
+                                     uint64_t number)
+    : socket_(std::move(socket)), timer_(socket_.get_executor()), core_(core), number_(number) {
+  std::error_code ec;
+  const auto ep = socket_.remote_endpoint(ec);
+  peer_ = ec ? std::string("?") : ep.address().to_string() + ":" + std::to_string(ep.port());
+  socket_.set_option(asio::ip::tcp::no_delay(true), ec);
+  socket_.set_option(asio::socket_base::keep_alive(true), ec);
+}
+
+ControlConnection::~ControlConnection() = default;
+
+void ControlConnection::Start() {
+  {
+    std::lock_guard<std::mutex> lock(core_->connections_mutex);
+    core_->connections[number_] = weak_from_this();
+  }
+  asio::post(socket_.get_executor(), [self = shared_from_this()] {
+    self->ArmTimer(self->core_->config.hello_timeout_ms());
+    self->Read();
+  });
+}
+
+void ControlConnection::Send(const proto::ControlMessage& m) {
+  asio::post(socket_.get_executor(), [self = shared_from_this(), m] {
+    if (self->state_ == State::kSession || self->state_ == State::kAwaitHello) self->Queue(m);
+  });
+}
+
+void ControlConnection::SendAndClose(const proto::ControlMessage& m) {
+  asio::post(socket_.get_executor(), [self = shared_from_this(), m] {
+    if (self->state_ == State::kClosed || self->state_ == State::kClosing) return;
+    self->Queue(m);
+    self->state_ = State::kClosing;
+    self->ArmTimer(1000);  // a peer that does not read its goodbye is cut off
+  });
+}
+
+void ControlConnection::Read() {
+  socket_.async_read_some(asio::buffer(read_buf_),
+                          [self = shared_from_this()](const std::error_code& ec, size_t n) {
+                            self->OnRead(ec, n);
+                          });
+}
+
+void ControlConnection::OnRead(const std::error_code& ec, size_t n) {
+  if (state_ == State::kClosed) return;
+  if (ec) {
+    CloseNow(ec == asio::error::eof ? "peer closed the connection" : "read error: " + ec.message());
+    return;
+  }
+  reader_.Append(std::string_view(read_buf_.data(), n));
+  std::string frame;
+  while (state_ == State::kAwaitHello || state_ == State::kSession) {
+    const auto r = reader_.Next(&frame);
+    if (r == wire::FrameReader::Result::kNeedMore) break;
+    if (r == wire::FrameReader::Result::kOversized) {
+      Refuse(proto::REFUSAL_MALFORMED, "frame longer than 65536 bytes");
+      break;
+    }
+    OnFrame(frame);
+  }
+  if (state_ == State::kAwaitHello || state_ == State::kSession) Read();
+}
+
+void ControlConnection::OnFrame(const std::string& frame) {
+  proto::ControlMessage m;
+  if (!m.ParseFromString(frame)) {
+    Refuse(proto::REFUSAL_MALFORMED, "frame does not parse as a ControlMessage");
+    return;
+  }
+  if (state_ == State::kAwaitHello) {
+    if (m.body_case() != proto::ControlMessage::kHello) {
+      Refuse(proto::REFUSAL_MALFORMED, "the first frame must be a Hello");
+      return;
+    }
+    OnHello(m.hello());
+    return;
+  }
+  // In session: any frame keeps it alive
+  ArmTimer(core_->config.session_timeout_ms());
+  proto::ControlMessage out;
+  switch (m.body_case()) {
+    case proto::ControlMessage::kHeartbeat: {
+      auto* ack = out.mutable_heartbeat_ack();
+      ack->set_client_time_us(m.heartbeat().client_time_us());
+      ack->set_server_time_us(NowUs());
+      *ack->mutable_counters() = session_->Counters();
+      Queue(out);
+      break;
+    }
+    case proto::ControlMessage::kHealthRequest: {
+      auto* h = out.mutable_health();
+      h->set_state(core_->state.load());
+      h->set_model_identity(core_->scheduler->policy()->identity());
+      h->set_sessions(static_cast<uint32_t>(core_->sessions.size()));
+      h->set_in_flight(static_cast<uint32_t>(core_->scheduler->in_flight()));
+      h->set_queued(static_cast<uint32_t>(core_->scheduler->queued()));
+      h->set_max_batch(static_cast<uint32_t>(core_->scheduler->max_batch()));
+      *h->mutable_counters() = session_->Counters();
+      Queue(out);
+      break;
+    }
+    case proto::ControlMessage::kGoodbye:
+      CloseNow("goodbye from the robot: " + m.goodbye().reason());
+      break;
+    case proto::ControlMessage::kHello:
+      Refuse(proto::REFUSAL_MALFORMED, "a session is already open on this connection");
+      break;
+    default:
+      Refuse(proto::REFUSAL_MALFORMED,
+             "unexpected frame from a robot (body field " + std::to_string(m.body_case()) + ")");
+      break;
+  }
+}
+
+void ControlConnection::OnHello(const proto::Hello& h) {
+  const auto& cfg = core_->config;
+  // Checks in the order a client can act on them
+  if (h.protocol_version() != wire::kProtocolVersion) {
+    Refuse(proto::REFUSAL_UNSUPPORTED_VERSION,
+           "protocol_version " + std::to_string(h.protocol_version()) + " not supported (server " +
+               std::to_string(wire::kProtocolVersion) + ")");
+    return;
+  }
+  if (!SameCredential(h.credential(), cfg.credential())) {
+    Refuse(proto::REFUSAL_BAD_CREDENTIAL, "credential refused");
+    return;
+  }
+  if (core_->draining.load()) {
+    Refuse(proto::REFUSAL_SHUTTING_DOWN, "server is shutting down");
+    return;
+  }
+  const auto policy = core_->scheduler->policy();
+  const int model_layout = policy->meta().architecture().layout_version();
+  if (h.layout_version() != static_cast<uint32_t>(obs::kLayoutVersion) ||
+      model_layout != obs::kLayoutVersion) {
+    Refuse(proto::REFUSAL_LAYOUT_MISMATCH,
+           "observation layout " + std::to_string(h.layout_version()) + " but the model uses " +
+               std::to_string(model_layout));
+    return;
+  }
+  if (!h.has_profile()) {
+    Refuse(proto::REFUSAL_INVALID_PROFILE, "profile is missing");
+    return;
+  }
+  if (auto e = ValidateRobotProfile(h.profile()); !e.empty()) {
+    Refuse(proto::REFUSAL_INVALID_PROFILE, e);
+    return;
+  }
+  if (!(std::isfinite(h.requested_deadline_ms()) && h.requested_deadline_ms() >= 0)) {
+    Refuse(proto::REFUSAL_MALFORMED, "requested_deadline_ms must be a finite number >= 0");
+    return;
+  }
+  auto s = std::make_shared<Session>();
+  s->id = wire::RandomSessionId();
+  s->key = wire::RandomKey();
+  s->profile = h.profile();
+  s->profile_vector = ProfileVector(h.profile());
+  s->client_name = h.client_name().substr(0, 128);
+  s->robot_name = h.robot_name().substr(0, 64);
+  const double deadline = cfg.scheduler().deadline_ms();
+  s->deadline_ms = h.requested_deadline_ms() > 0 ? std::min(h.requested_deadline_ms(), deadline)
+                                                 : deadline;
+  if (!core_->sessions.Add(s, static_cast<size_t>(cfg.max_sessions()))) {
+    Refuse(proto::REFUSAL_SERVER_FULL,
+           "server full (" + std::to_string(cfg.max_sessions()) + " sessions)");
+    return;
+  }
+  session_ = s;
+  state_ = State::kSession;
+  core_->metrics.sessions.fetch_add(1);
+  const auto opts = core_->scheduler->options();
+  proto::ControlMessage out;
+  auto* info = out.mutable_session();
+  info->set_session_id(s->id);
+  info->set_session_key(std::string(reinterpret_cast<const char*>(s->key.data()), s->key.size()));
+  info->set_model_identity(policy->identity());
+  info->set_layout_version(static_cast<uint32_t>(model_layout));
+  info->set_control_period_ms(cfg.control_period_ms());
+  info->set_deadline_ms(s->deadline_ms);
+  info->set_udp_port(core_->udp_port);
+  info->set_protocol_version(wire::kProtocolVersion);
+  info->set_diffusion_steps(static_cast<uint32_t>(opts.steps));
+  info->set_sampler(opts.kind == models::SamplerKind::kDdpm ? "ddpm" : "ddim");
+  info->set_heartbeat_interval_ms(static_cast<uint32_t>(cfg.heartbeat_interval_ms()));
+  info->set_session_timeout_ms(static_cast<uint32_t>(cfg.session_timeout_ms()));
+  info->set_server_time_us(NowUs());
+  Queue(out);
+  ArmTimer(cfg.session_timeout_ms());
+  log::Get("server")->info("{} session opened ({} '{}', {}, deadline {} ms)", log::SessionTag(s->id),
+                           s->robot_name.empty() ? "robot" : s->robot_name, s->client_name, peer_,
+                           s->deadline_ms);
+}
+
+void ControlConnection::Refuse(proto::RefusalCode code, const std::string& message) {
+  core_->metrics.refusals.fetch_add(1, std::memory_order_relaxed);
+  log::Get("server")->info("{}refused {}: {} ({})",
+                           session_ ? log::SessionTag(session_->id) + " " : std::string(),
+                           RefusalName(code), message, peer_);
+  proto::ControlMessage out;
+  out.mutable_refusal()->set_code(code);
+  out.mutable_refusal()->set_message(message);
+  Queue(out);
+  state_ = State::kClosing;
+  ArmTimer(1000);
+}
+
+void ControlConnection::Queue(const proto::ControlMessage& m) {
+  if (out_.size() >= 64) {  // the peer does not read: cut it off
+    CloseNow("peer does not read its frames (64 queued)");
+    return;
+  }
+  std::string frame;
+  wire::AppendFrame(m, &frame);
+  out_.push_back(std::move(frame));
+  if (!writing_) Write();
+}
+
+void ControlConnection::Write() {
+  writing_ = true;
+  asio::async_write(socket_, asio::buffer(out_.front()),
+                    [self = shared_from_this()](const std::error_code& ec, size_t) {
+                      self->writing_ = false;
+                      if (self->state_ == State::kClosed) return;
+                      if (ec) {
+                        self->CloseNow("write error: " + ec.message());
+                        return;
+                      }
+                      self->out_.pop_front();
+                      if (!self->out_.empty()) {
+                        self->Write();
+                      } else if (self->state_ == State::kClosing) {
+                        self->CloseNow("closed after final frame");
+                      }
+                    });
+}
+
+void ControlConnection::ArmTimer(int ms) {
+  timer_.expires_after(std::chrono::milliseconds(ms));
+  timer_.async_wait([self = shared_from_this(), expiry = timer_.expiry()](const std::error_code& ec) {
+    if (ec || self->state_ == State::kClosed || self->timer_.expiry() != expiry) return;
+    switch (self->state_) {
+      case State::kAwaitHello:
+        self->Refuse(proto::REFUSAL_TIMEOUT, "no Hello within " +
+                                                 std::to_string(self->core_->config.hello_timeout_ms()) +
+                                                 " ms");
+        break;
+      case State::kSession: {
+        proto::ControlMessage bye;
+        bye.mutable_goodbye()->set_reason("session timeout: no frame for " +
+                                          std::to_string(self->core_->config.session_timeout_ms()) +
+                                          " ms");
+        log::Get("server")->info("{} session timed out ({})", log::SessionTag(self->session_->id),
+                                 self->peer_);
+        self->Queue(bye);
+        self->state_ = State::kClosing;
+        self->ArmTimer(1000);
+        break;
+      }
+      default:
+        self->CloseNow("peer did not take its final frame");
+    }
+  });
+}
+
+void ControlConnection::CloseNow(const std::string& why) {
+  if (state_ == State::kClosed) return;
+  state_ = State::kClosed;
+  if (session_) {
+    core_->sessions.Remove(session_->id);
+    core_->metrics.sessions.fetch_sub(1);
+    log::Get("server")->info("{} session closed: {}", log::SessionTag(session_->id), why);
+  }
+  std::error_code ec;
+  socket_.shutdown(asio::ip::tcp::socket::shutdown_both, ec);
+  socket_.close(ec);
+  timer_.cancel();
+  std::lock_guard<std::mutex> lock(core_->connections_mutex);
+  core_->connections.erase(number_);
+}
+
+}  // namespace morphd::server

@@ -1,0 +1,383 @@
+#include "server/scheduler.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "proto/logging.h"
+#include "proto/textproto.h"
+#include "proto/wire.h"
+
+namespace morphd::server {
+namespace {
+
+double Us(Clock::duration d) { return std::chrono::duration<double, std::micro>(d).count(); }
+
+uint32_t UsU32(Clock::duration d) {
+  const double us = Us(d);
+  return us <= 0 ? 0u : static_cast<uint32_t>(std::min(us, 4.0e9));
+}
+
+}  // namespace
+
+models::SampleOptions ResolveSampleOptions(const proto::SchedulerConfig& c,
+                                           const models::Policy& policy) {
+  models::SampleOptions o;
+  const int k = policy.diffusion_steps();
+  o.eta = c.eta();
+  if (c.sampler() == "ddpm") {
+    o.kind = models::SamplerKind::kDdpm;
+    o.steps = c.steps() == 0 ? k : c.steps();
+    if (o.steps != k)
+      throw ConfigError("scheduler.steps: ddpm takes the model's K = " + std::to_string(k) +
+                        " steps, got " + std::to_string(c.steps()) + " (use sampler ddim)");
+  } else if (c.sampler() == "ddim") {
+    o.kind = models::SamplerKind::kDdim;
+    o.steps = c.steps() == 0 ? std::min(10, k) : c.steps();
+    if (o.steps < 1 || o.steps > k)
+      throw ConfigError("scheduler.steps: ddim takes 1.." + std::to_string(k) + " steps, got " +
+                        std::to_string(c.steps()));
+  } else {
+    throw ConfigError("scheduler.sampler must be 'ddpm' or 'ddim', got '" + c.sampler() + "'");
+  }
+  if (!(c.eta() >= 0.f && c.eta() <= 1.f))
+    throw ConfigError("scheduler.eta must be in [0, 1], got " + std::to_string(c.eta()));
+  return o;
+}
+
+Scheduler::Scheduler(const proto::SchedulerConfig& config,
+                     std::shared_ptr<const models::Policy> policy, Metrics* metrics,
+                     ReplySink* sink)
+    : config_(config), metrics_(metrics), sink_(sink), max_batch_(config.max_batch()) {
+  if (max_batch_ < 1 || max_batch_ > 4096)
+    throw ConfigError("scheduler.max_batch must be in 1..4096, got " + std::to_string(max_batch_));
+  if (config.queue_limit() < 1)
+    throw ConfigError("scheduler.queue_limit must be >= 1, got " +
+                      std::to_string(config.queue_limit()));
+  if (config.threads() < 1 || config.threads() > 64)
+    throw ConfigError("scheduler.threads must be in 1..64, got " + std::to_string(config.threads()));
+  if (!(config.deadline_ms() > 0 && config.deadline_ms() <= 10000))
+    throw ConfigError("scheduler.deadline_ms must be in (0, 10000], got " +
+                      std::to_string(config.deadline_ms()));
+  if (config.min_steps() < 1)
+    throw ConfigError("scheduler.min_steps must be >= 1, got " + std::to_string(config.min_steps()));
+  if (!(config.safety_factor() >= 1.0 && config.safety_factor() <= 10.0))
+    throw ConfigError("scheduler.safety_factor must be in [1, 10], got " +
+                      std::to_string(config.safety_factor()));
+  if (!policy) throw ConfigError("scheduler: no policy");
+  options_ = ResolveSampleOptions(config_, *policy);
+  ring_.resize(config.queue_limit());
+  rows_.resize(max_batch_);
+  active_.reserve(max_batch_);
+  free_rows_.reserve(max_batch_);
+  SwapPolicy(std::move(policy));
+}
+
+Scheduler::~Scheduler() { Stop(); }
+
+void Scheduler::Start() {
+  thread_ = std::thread([this] { Loop(); });
+}
+
+bool Scheduler::Submit(Request& r) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stop_ || ring_count_ == ring_.size()) return false;
+    ring_[(ring_head_ + ring_count_) % ring_.size()] = std::move(r);
+    ++ring_count_;
+    metrics_->queued.store(static_cast<int64_t>(ring_count_), std::memory_order_relaxed);
+  }
+  cv_.notify_one();
+  return true;
+}
+
+bool Scheduler::PopQueued(Request* out) {
+  if (ring_count_ == 0) return false;
+  *out = std::move(ring_[ring_head_]);
+  ring_[ring_head_].session.reset();
+  ring_head_ = (ring_head_ + 1) % ring_.size();
+  --ring_count_;
+  metrics_->queued.store(static_cast<int64_t>(ring_count_), std::memory_order_relaxed);
+  return true;
+}
+
+int Scheduler::queued() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<int>(ring_count_);
+}
+
+void Scheduler::Reload(std::shared_ptr<const models::Policy> p) {
+  if (!p) throw ConfigError("reload: no policy");
+  ResolveSampleOptions(config_, *p);  // throws if the config does not fit
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    pending_policy_ = std::move(p);
+  }
+  cv_.notify_one();
+}
+
+void Scheduler::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  cv_.notify_one();
+  if (thread_.joinable()) thread_.join();
+}
+
+std::shared_ptr<const models::Policy> Scheduler::policy() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return serving_;
+}
+
+models::SampleOptions Scheduler::options() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return serving_options_;
+}
+
+double Scheduler::PredictIterationUs(int rows) const {
+  rows = std::clamp(rows, 1, max_batch_);
+  return base_us_[rows] * scale_.load(std::memory_order_relaxed);
+}
+
+void Scheduler::SwapPolicy(std::shared_ptr<const models::Policy> p) {
+  // Only with no row in flight: the workspace is tied to its policy.
+  options_ = ResolveSampleOptions(config_, *p);
+  workspace_.reset();
+  workspace_ = std::make_unique<models::Workspace>(*p, max_batch_, config_.threads());
+  policy_ = std::move(p);
+  free_rows_.clear();
+  for (int i = max_batch_ - 1; i >= 0; --i) free_rows_.push_back(i);
+  active_.clear();
+  Calibrate();
+  std::lock_guard<std::mutex> lock(mutex_);
+  serving_ = policy_;
+  serving_options_ = options_;
+}
+
+void Scheduler::Calibrate() {
+  // Time one StepRows pass at batch sizes 1, 2, 4, ... max_batch (best of 3) and BeginRow, on
+  // a neutral input; interpolate linearly in between. Takes a few ms.
+  obs::PolicyInput in;
+  for (int j = 0; j < obs::kHistoryLength; ++j) in.history[j * obs::kStepDim + 2] = -1.f;
+  in.profile = {0.4f, 0.13f, 0.08f, 0.23f, 0.24f, 4.8f, 0.51f, 0.89f, 0.16f};
+  std::vector<int> sizes;
+  for (int b = 1; b < max_batch_; b *= 2) sizes.push_back(b);
+  sizes.push_back(max_batch_);
+  std::vector<int> rows;
+  std::vector<double> measured(sizes.size());
+  models::SampleOptions o = options_;
+  double begin_best = 1e18;
+  for (size_t si = 0; si < sizes.size(); ++si) {
+    const int b = sizes[si];
+    rows.clear();
+    for (int r = 0; r < b; ++r) {
+      const auto t0 = Clock::now();
+      o.seed = r;
+      models::BeginRow(*policy_, *workspace_, r, in, o);
+      begin_best = std::min(begin_best, Us(Clock::now() - t0));
+      rows.push_back(r);
+    }
+    double best = 1e18;
+    for (int rep = 0; rep < 4; ++rep) {
+      const auto t0 = Clock::now();
+      models::StepRows(*policy_, *workspace_, rows);
+      if (rep > 0) best = std::min(best, Us(Clock::now() - t0));
+    }
+    measured[si] = best;
+  }
+  base_us_.assign(max_batch_ + 1, 0.0);
+  for (int b = 1; b <= max_batch_; ++b) {
+    size_t i = 0;
+    while (i + 1 < sizes.size() && sizes[i + 1] < b) ++i;
+    if (sizes[i] >= b || i + 1 >= sizes.size()) {
+      base_us_[b] = measured[i];
+    } else {
+      const double f = double(b - sizes[i]) / double(sizes[i + 1] - sizes[i]);
+      base_us_[b] = measured[i] + f * (measured[i + 1] - measured[i]);
+    }
+  }
+  begin_us_ = begin_best;
+  scale_.store(1.0);
+  log::Get("scheduler")
+      ->info("calibrated {}: BeginRow {:.0f} us, StepRows {:.0f} us at 1 row, {:.0f} us at {} rows",
+             policy_->identity(), begin_us_, base_us_[1], base_us_[max_batch_], max_batch_);
+}
+
+void Scheduler::Answer(const Request& r, proto::ActionStatus status, const std::string& detail) {
+  proto::Action a;
+  a.set_sequence(r.sequence);
+  a.set_status(status);
+  a.set_client_send_time_us(r.client_send_time_us);
+  a.set_queue_us(UsU32(Clock::now() - r.received));
+  if (!detail.empty()) a.set_detail(detail);
+  if (status == proto::ACTION_SHED || status == proto::ACTION_DEADLINE_EXCEEDED)
+    r.session->shed.fetch_add(1, std::memory_order_relaxed);
+  metrics_->CountReply(status);
+  sink_->SendAction(*r.session, r.reply_to, a);
+}
+
+void Scheduler::Admit(Clock::time_point now) {
+  const double safety = config_.safety_factor();
+  while (!free_rows_.empty()) {
+    Request req;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!PopQueued(&req)) break;
+    }
+    // Would it finish its fewest steps in time? If not, say so now rather than late.
+    const int rows_after = static_cast<int>(active_.size()) + 1;
+    const double need_us =
+        (begin_us_ + config_.min_steps() * PredictIterationUs(rows_after)) * safety;
+    if (Us(req.deadline - now) < need_us) {
+      Answer(req, proto::ACTION_DEADLINE_EXCEEDED,
+             "waited " + std::to_string(static_cast<int>(Us(now - req.received))) +
+                 " us for a row; no time left for its steps");
+      continue;
+    }
+    const int row = free_rows_.back();
+    models::SampleOptions o = options_;
+    o.seed = wire::RequestSeed(req.session->id, req.sequence);
+    Row& r = rows_[row];
+    r.started = Clock::now();
+    metrics_->queue_seconds.Observe(Us(r.started - req.received) * 1e-6);
+    try {
+      models::BeginRow(*policy_, *workspace_, row, req.input, o);
+    } catch (const std::exception& e) {
+      Answer(req, proto::ACTION_INVALID_OBSERVATION, std::string("policy refused input: ") + e.what());
+      continue;
+    }
+    free_rows_.pop_back();
+    r.req = std::move(req);
+    r.active = true;
+    r.degraded = false;
+    r.steps_done = 0;
+    active_.push_back(row);
+  }
+  in_flight_.store(static_cast<int>(active_.size()), std::memory_order_relaxed);
+  metrics_->in_flight.store(static_cast<int64_t>(active_.size()), std::memory_order_relaxed);
+}
+
+void Scheduler::Plan(Clock::time_point now) {
+  if (!config_.degrade()) return;
+  const double per_iter = PredictIterationUs(static_cast<int>(active_.size())) *
+                          config_.safety_factor();
+  for (int row : active_) {
+    Row& r = rows_[row];
+    const int remaining = models::RemainingSteps(*workspace_, row);
+    if (remaining <= 1) continue;
+    const double left_us = Us(r.req.deadline - now);
+    if (remaining * per_iter <= left_us) continue;
+    const int fit = std::max(1, static_cast<int>(std::floor(left_us / per_iter)));
+    if (fit >= remaining) continue;
+    models::ShortenRow(*policy_, *workspace_, row, fit);
+    r.degraded = true;
+  }
+}
+
+void Scheduler::FinishDone() {
+  const int batch = static_cast<int>(active_.size());
+  for (size_t i = 0; i < active_.size();) {
+    const int row = active_[i];
+    Row& r = rows_[row];
+    if (models::RemainingSteps(*workspace_, row) > 0) {
+      ++i;
+      continue;
+    }
+    // Answer at once
+    proto::Action a;
+    a.set_sequence(r.req.sequence);
+    a.set_client_send_time_us(r.req.client_send_time_us);
+    std::array<float, obs::kActionDim> act;
+    const bool ok = models::ReadAction(*policy_, *workspace_, row, act);
+    Session& s = *r.req.session;
+    if (ok) {
+      a.set_status(r.degraded ? proto::ACTION_DEGRADED : proto::ACTION_OK);
+      for (float v : act) a.add_joint_targets(v);
+      s.actions.fetch_add(1, std::memory_order_relaxed);
+      if (r.degraded) s.degraded.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      a.set_status(proto::ACTION_NON_FINITE);
+      a.set_detail("the sampled action was not finite");
+      s.invalid.fetch_add(1, std::memory_order_relaxed);
+    }
+    a.set_steps_used(static_cast<uint32_t>(r.steps_done));
+    a.set_batch_rows(static_cast<uint32_t>(batch));
+    const auto now = Clock::now();
+    a.set_queue_us(UsU32(r.started - r.req.received));
+    a.set_compute_us(UsU32(now - r.started));
+    metrics_->CountReply(a.status());
+    sink_->SendAction(s, r.req.reply_to, a);
+    const auto sent = Clock::now();
+    metrics_->compute_seconds.Observe(Us(sent - r.started) * 1e-6);
+    metrics_->total_seconds.Observe(Us(sent - r.req.received) * 1e-6);
+    metrics_->steps_used.Observe(r.steps_done);
+    if (sent > r.req.deadline) metrics_->deadline_misses.fetch_add(1, std::memory_order_relaxed);
+    // Free the row
+    r.active = false;
+    r.req.session.reset();
+    free_rows_.push_back(row);
+    active_[i] = active_.back();
+    active_.pop_back();
+  }
+  in_flight_.store(static_cast<int>(active_.size()), std::memory_order_relaxed);
+  metrics_->in_flight.store(static_cast<int64_t>(active_.size()), std::memory_order_relaxed);
+}
+
+void Scheduler::Loop() {
+  auto logger = log::Get("scheduler");
+  while (true) {
+    std::shared_ptr<const models::Policy> next;
+    bool stopping = false;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      if (active_.empty())
+        cv_.wait(lock, [&] { return stop_ || ring_count_ > 0 || pending_policy_; });
+      stopping = stop_;
+      if (pending_policy_ && active_.empty()) next = std::move(pending_policy_);
+    }
+    if (next) {
+      const std::string old_id = policy_->identity();
+      SwapPolicy(std::move(next));
+      metrics_->model_reloads.fetch_add(1, std::memory_order_relaxed);
+      logger->info("model reloaded: {} -> {}", old_id, policy_->identity());
+      if (on_reload_) on_reload_(policy_->identity());
+    }
+    bool reload_waiting = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      reload_waiting = pending_policy_ != nullptr;
+    }
+    if (stopping) {
+      // Drain: answer what waits, finish what runs.
+      Request req;
+      while (true) {
+        {
+          std::lock_guard<std::mutex> lock(mutex_);
+          if (!PopQueued(&req)) break;
+        }
+        Answer(req, proto::ACTION_SHUTTING_DOWN, "server shutting down");
+      }
+      if (active_.empty()) break;
+    } else if (!reload_waiting) {
+      Admit(Clock::now());
+    }
+    if (active_.empty()) continue;
+    Plan(Clock::now());
+    // One batched pass over every in-flight row
+    const int b = static_cast<int>(active_.size());
+    const auto t0 = Clock::now();
+    models::StepRows(*policy_, *workspace_, active_);
+    const double took = Us(Clock::now() - t0);
+    for (int row : active_) ++rows_[row].steps_done;
+    const double ratio = std::clamp(took / std::max(base_us_[b], 1e-3), 0.5, 4.0);
+    scale_.store(0.9 * scale_.load(std::memory_order_relaxed) + 0.1 * ratio,
+                 std::memory_order_relaxed);
+    metrics_->iterations.fetch_add(1, std::memory_order_relaxed);
+    metrics_->row_steps.fetch_add(b, std::memory_order_relaxed);
+    metrics_->batch_rows.Observe(b);
+    FinishDone();
+  }
+  in_flight_.store(0);
+}
+
+}  // namespace morphd::server

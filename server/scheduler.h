@@ -1,0 +1,143 @@
+// The scheduler: the one owner of the batch (a models::Workspace). Continuous batching per
+// denoising step: every iteration advances all in-flight rows together in one StepRows call,
+// each row with its own robot's conditioning and its own step index; requests waiting in the
+// queue join at the next iteration; finished rows are answered at once.
+//
+// Deadlines: before each iteration the scheduler predicts, from a per-batch-size cost table
+// measured at start-up and scaled online by the measured iteration times, whether each row can
+// finish its remaining steps before its deadline; a row that cannot is shortened to as many
+// DDIM steps as fit (models::ShortenRow) and answered ACTION_DEGRADED. A request that cannot
+// even start in time is answered ACTION_DEADLINE_EXCEEDED; one that finds the queue full is
+// refused at once (Submit returns false, the caller answers ACTION_SHED). Never silent.
+//
+// Hot reload: Reload() hands over a new policy; the scheduler stops admitting, finishes the
+// in-flight rows on the old policy (at most one request time), swaps, rebuilds the workspace
+// and carries on; queued requests wait and are served by the new policy.
+//
+// Thread-safety: Submit, Reload, Stop and the accessors may be called from any thread. The
+// workspace and the rows are touched only by the scheduler's own thread. Throws ConfigError
+// (proto/textproto.h) from the constructor on a bad SchedulerConfig.
+#pragma once
+
+#include <asio/ip/udp.hpp>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "models/policy.h"
+#include "proto/observation.h"
+#include "proto/server.pb.h"
+#include "proto/wire.pb.h"
+#include "server/metrics.h"
+#include "server/session.h"
+
+namespace morphd::server {
+
+using Clock = std::chrono::steady_clock;
+
+// One validated observation on its way to a row.
+struct Request {
+  std::shared_ptr<Session> session;
+  uint64_t sequence = 0;
+  uint64_t client_send_time_us = 0;
+  obs::PolicyInput input;  // profile filled from the session
+  Clock::time_point received;
+  Clock::time_point deadline;
+  asio::ip::udp::endpoint reply_to;
+};
+
+// Where answers go (the data plane). Must be callable from any thread.
+class ReplySink {
+ public:
+  virtual ~ReplySink() = default;
+  virtual void SendAction(const Session& session, const asio::ip::udp::endpoint& to,
+                          const proto::Action& action) = 0;
+};
+
+// The sampler options a full-quality request gets from `config` for `policy` (seed 0; the
+// scheduler sets seed = wire::RequestSeed(session, sequence)). Throws ConfigError.
+models::SampleOptions ResolveSampleOptions(const proto::SchedulerConfig& config,
+                                           const models::Policy& policy);
+
+class Scheduler {
+ public:
+  Scheduler(const proto::SchedulerConfig& config, std::shared_ptr<const models::Policy> policy,
+            Metrics* metrics, ReplySink* sink);
+  ~Scheduler();
+  Scheduler(const Scheduler&) = delete;
+  Scheduler& operator=(const Scheduler&) = delete;
+
+  // Called on the scheduler thread after a reload took effect (identity of the new model).
+  void SetReloadCallback(std::function<void(const std::string&)> cb) { on_reload_ = std::move(cb); }
+  void Start();
+  // Takes the request unless the queue is full (then returns false and leaves `r` intact).
+  bool Submit(Request& r);
+  // Replaces the policy between iterations. Throws ConfigError when the current config does
+  // not fit the new policy (e.g. DDPM steps != its K); the old policy then keeps serving.
+  void Reload(std::shared_ptr<const models::Policy> policy);
+  // Finishes the in-flight rows, answers waiting requests ACTION_SHUTTING_DOWN, joins. Idempotent.
+  void Stop();
+
+  std::shared_ptr<const models::Policy> policy() const;
+  models::SampleOptions options() const;  // full-quality options of the serving policy
+  int max_batch() const { return max_batch_; }
+  int in_flight() const { return in_flight_.load(std::memory_order_relaxed); }
+  int queued() const;
+  // Predicted duration of one iteration with `rows` rows, us (after the online scaling).
+  double PredictIterationUs(int rows) const;
+
+ private:
+  struct Row {
+    Request req;
+    bool active = false;
+    bool degraded = false;
+    int steps_done = 0;
+    Clock::time_point started;
+  };
+  void Loop();
+  void SwapPolicy(std::shared_ptr<const models::Policy> p);
+  void Calibrate();
+  void Admit(Clock::time_point now);
+  void Plan(Clock::time_point now);
+  void FinishDone();
+  void Answer(const Request& r, proto::ActionStatus status, const std::string& detail);
+  bool PopQueued(Request* out);  // under mutex_
+
+  proto::SchedulerConfig config_;
+  Metrics* metrics_;
+  ReplySink* sink_;
+  std::function<void(const std::string&)> on_reload_;
+  const int max_batch_;
+
+  // Owned by the scheduler thread (set up before Start, then only there).
+  std::shared_ptr<const models::Policy> policy_;
+  models::SampleOptions options_;
+  std::unique_ptr<models::Workspace> workspace_;
+  std::vector<Row> rows_;
+  std::vector<int> active_;     // row indices in flight
+  std::vector<int> free_rows_;  // row indices free
+  std::vector<double> base_us_;  // base_us_[b]: calibrated iteration time with b rows
+  double begin_us_ = 50;         // calibrated BeginRow time, us
+  std::atomic<double> scale_{1.0};  // measured / calibrated, EWMA
+
+  // Shared with the submitting threads, under mutex_.
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::vector<Request> ring_;  // preallocated queue of queue_limit slots
+  size_t ring_head_ = 0, ring_count_ = 0;
+  std::shared_ptr<const models::Policy> pending_policy_;
+  std::shared_ptr<const models::Policy> serving_;  // what policy() returns
+  models::SampleOptions serving_options_;
+  bool stop_ = false;
+
+  std::atomic<int> in_flight_{0};
+  std::thread thread_;
+};
+
+}  // namespace morphd::server

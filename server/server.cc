@@ -1,0 +1,360 @@
+#include "server/server.h"
+
+#include <asio/post.hpp>
+#include <asio/read_until.hpp>
+#include <asio/write.hpp>
+#include <sys/socket.h>
+
+#include <cerrno>
+#include <chrono>
+
+#include "proto/logging.h"
+#include "proto/textproto.h"
+#include "server/control.h"
+#include "server/data_plane.h"
+
+namespace morphd::server {
+namespace {
+
+using asio::ip::tcp;
+using asio::ip::udp;
+
+// One HTTP exchange on the metrics port: read the request head (<= 8 KiB, 2 s), answer
+// /metrics (or /) with the Prometheus text, anything else 404, then close.
+class MetricsExchange : public std::enable_shared_from_this<MetricsExchange> {
+ public:
+  MetricsExchange(tcp::socket s, const Metrics* m)
+      : socket_(std::move(s)), timer_(socket_.get_executor()), metrics_(m) {}
+  void Start() {
+    timer_.expires_after(std::chrono::seconds(2));
+    timer_.async_wait([self = shared_from_this()](const std::error_code& ec) {
+      if (!ec) {
+        std::error_code e;
+        self->socket_.close(e);
+      }
+    });
+    asio::async_read_until(socket_, asio::dynamic_buffer(request_, 8192), "\r\n\r\n",
+                           [self = shared_from_this()](const std::error_code& ec, size_t) {
+                             self->OnRequest(ec);
+                           });
+  }
+
+ private:
+  void OnRequest(const std::error_code& ec) {
+    if (ec) {
+      Close();
+      return;
+    }
+    std::string body, status = "200 OK";
+    if (request_.rfind("GET /metrics ", 0) == 0 || request_.rfind("GET / ", 0) == 0) {
+      body = metrics_->Render();
+    } else {
+      status = "404 Not Found";
+      body = "morphd: only GET /metrics is served here\n";
+    }
+    response_ = "HTTP/1.0 " + status +
+                "\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: " +
+                std::to_string(body.size()) + "\r\nConnection: close\r\n\r\n" + body;
+    asio::async_write(socket_, asio::buffer(response_),
+                      [self = shared_from_this()](const std::error_code&, size_t) { self->Close(); });
+  }
+  void Close() {
+    std::error_code e;
+    socket_.shutdown(tcp::socket::shutdown_both, e);
+    socket_.close(e);
+    timer_.cancel();
+  }
+  tcp::socket socket_;
+  asio::steady_timer timer_;
+  const Metrics* metrics_;
+  std::string request_, response_;
+};
+
+asio::ip::address Address(const std::string& s) {
+  std::error_code ec;
+  auto a = asio::ip::make_address(s, ec);
+  if (ec) throw ConfigError("bind_address: '" + s + "' is not an IP address");
+  return a;
+}
+
+uint16_t Port(int p, const char* name) {
+  if (p < 0 || p > 65535)
+    throw ConfigError(std::string(name) + " must be in 0..65535, got " + std::to_string(p));
+  return static_cast<uint16_t>(p);
+}
+
+void OpenAcceptor(tcp::acceptor& a, const tcp::endpoint& ep, const char* what) {
+  std::error_code ec;
+  a.open(ep.protocol(), ec);
+  if (!ec) a.set_option(asio::socket_base::reuse_address(true), ec);
+  if (!ec) a.bind(ep, ec);
+  if (!ec) a.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec)
+    throw std::system_error(ec, std::string("cannot listen on ") + what + " " +
+                                    ep.address().to_string() + ":" + std::to_string(ep.port()));
+}
+
+}  // namespace
+
+// --- ServerCore ----------------------------------------------------------------------------
+
+void ServerCore::Broadcast(const proto::ControlMessage& m) {
+  std::lock_guard<std::mutex> lock(connections_mutex);
+  for (auto& [n, w] : connections)
+    if (auto c = w.lock()) c->Send(m);
+}
+
+void ServerCore::GoodbyeAll(const std::string& reason) {
+  proto::ControlMessage bye;
+  bye.mutable_goodbye()->set_reason(reason);
+  std::lock_guard<std::mutex> lock(connections_mutex);
+  for (auto& [n, w] : connections)
+    if (auto c = w.lock()) c->SendAndClose(bye);
+}
+
+size_t ServerCore::open_connections() {
+  std::lock_guard<std::mutex> lock(connections_mutex);
+  return connections.size();
+}
+
+// --- Server --------------------------------------------------------------------------------
+
+Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::Policy> policy)
+    : work_(asio::make_work_guard(io_)),
+      acceptor_(io_),
+      metrics_acceptor_(io_),
+      udp_(io_),
+      load_timer_(io_) {
+  core_.config = config;
+  if (config.net_threads() < 1 || config.net_threads() > 64)
+    throw ConfigError("net_threads must be in 1..64, got " + std::to_string(config.net_threads()));
+  if (config.max_sessions() < 1)
+    throw ConfigError("max_sessions must be >= 1, got " + std::to_string(config.max_sessions()));
+  if (config.session_timeout_ms() < 10 || config.hello_timeout_ms() < 10)
+    throw ConfigError("session_timeout_ms and hello_timeout_ms must be >= 10");
+  core_.scheduler = std::make_unique<Scheduler>(config.scheduler(), std::move(policy),
+                                                &core_.metrics, this);
+  core_.scheduler->SetReloadCallback([this](const std::string& identity) {
+    proto::ControlMessage m;
+    m.mutable_notice()->set_kind(proto::NOTICE_MODEL_RELOADED);
+    m.mutable_notice()->set_message("model reloaded: " + identity);
+    m.mutable_notice()->set_model_identity(identity);
+    core_.Broadcast(m);
+  });
+  const auto addr = Address(config.bind_address());
+  OpenAcceptor(acceptor_, tcp::endpoint(addr, Port(config.tcp_port(), "tcp_port")), "tcp_port");
+  tcp_port_ = acceptor_.local_endpoint().port();
+  std::error_code ec;
+  const udp::endpoint uep(addr, Port(config.udp_port(), "udp_port"));
+  udp_.open(uep.protocol(), ec);
+  if (!ec) udp_.bind(uep, ec);
+  if (ec) throw std::system_error(ec, "cannot bind udp_port " + std::to_string(uep.port()));
+  // Room for bursts of a large fleet
+  udp_.set_option(asio::socket_base::receive_buffer_size(4 << 20), ec);
+  udp_.set_option(asio::socket_base::send_buffer_size(4 << 20), ec);
+  core_.udp_port = udp_.local_endpoint().port();
+  udp_fd_ = udp_.native_handle();
+  if (config.metrics_port() >= 0) {
+    OpenAcceptor(metrics_acceptor_,
+                 tcp::endpoint(addr, Port(config.metrics_port(), "metrics_port")), "metrics_port");
+    metrics_port_ = metrics_acceptor_.local_endpoint().port();
+  }
+}
+
+Server::~Server() { Shutdown(); }
+
+void Server::Start() {
+  std::lock_guard<std::mutex> lock(shutdown_mutex_);
+  if (started_) return;
+  started_ = true;
+  core_.scheduler->Start();
+  Accept();
+  if (metrics_acceptor_.is_open()) AcceptMetrics();
+  Receive();
+  WatchLoad();
+  for (int i = 0; i < core_.config.net_threads(); ++i)
+    threads_.emplace_back([this] { io_.run(); });
+  log::Get("server")->info("serving {} on tcp {} udp {} metrics {} ({} net threads, max batch {})",
+                           core_.scheduler->policy()->identity(), tcp_port_, core_.udp_port,
+                           metrics_port_ ? std::to_string(metrics_port_) : std::string("off"),
+                           core_.config.net_threads(), core_.scheduler->max_batch());
+}
+
+void Server::Accept() {
+  acceptor_.async_accept(asio::make_strand(io_), [this](const std::error_code& ec, tcp::socket s) {
+    if (ec) {
+      if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
+      log::Get("server")->warn("accept failed: {}", ec.message());
+    } else {
+      std::make_shared<ControlConnection>(std::move(s), &core_, core_.next_connection++)->Start();
+    }
+    Accept();
+  });
+}
+
+void Server::AcceptMetrics() {
+  metrics_acceptor_.async_accept(asio::make_strand(io_),
+                                 [this](const std::error_code& ec, tcp::socket s) {
+                                   if (ec == asio::error::operation_aborted ||
+                                       !metrics_acceptor_.is_open())
+                                     return;
+                                   if (!ec)
+                                     std::make_shared<MetricsExchange>(std::move(s), &core_.metrics)
+                                         ->Start();
+                                   AcceptMetrics();
+                                 });
+}
+
+void Server::Receive() {
+  udp_.async_receive_from(asio::buffer(rx_buf_), rx_from_,
+                          [this](const std::error_code& ec, size_t n) {
+                            if (ec == asio::error::operation_aborted || !udp_.is_open()) return;
+                            if (!ec) OnDatagram(n);
+                            Receive();
+                          });
+}
+
+void Server::OnDatagram(size_t n) {
+  const auto received = Clock::now();
+  if (n > wire::kMaxDatagram) {  // the buffer is one byte longer than the limit
+    core_.metrics.CountDrop(DropReason::kTooLong);
+    return;
+  }
+  const Intake in = TakeDatagram(std::span<const uint8_t>(rx_buf_.data(), n), core_.sessions,
+                                 received, &rx_obs_, &rx_req_);
+  switch (in.kind) {
+    case Intake::Kind::kDrop:
+      core_.metrics.CountDrop(in.drop);
+      break;
+    case Intake::Kind::kInvalid: {
+      proto::Action a;
+      a.set_sequence(rx_req_.sequence);
+      a.set_status(proto::ACTION_INVALID_OBSERVATION);
+      a.set_client_send_time_us(rx_req_.client_send_time_us);
+      a.set_detail(in.detail);
+      core_.metrics.CountReply(a.status());
+      SendAction(*rx_req_.session, rx_from_, a);
+      break;
+    }
+    case Intake::Kind::kRequest: {
+      rx_req_.reply_to = rx_from_;
+      if (core_.draining.load()) {
+        proto::Action a;
+        a.set_sequence(rx_req_.sequence);
+        a.set_status(proto::ACTION_SHUTTING_DOWN);
+        a.set_client_send_time_us(rx_req_.client_send_time_us);
+        core_.metrics.CountReply(a.status());
+        SendAction(*rx_req_.session, rx_from_, a);
+        break;
+      }
+      core_.metrics.requests.fetch_add(1, std::memory_order_relaxed);
+      if (!core_.scheduler->Submit(rx_req_)) {
+        proto::Action a;
+        a.set_sequence(rx_req_.sequence);
+        a.set_status(proto::ACTION_SHED);
+        a.set_client_send_time_us(rx_req_.client_send_time_us);
+        a.set_detail("overloaded: request queue full");
+        rx_req_.session->shed.fetch_add(1, std::memory_order_relaxed);
+        core_.metrics.CountReply(a.status());
+        SendAction(*rx_req_.session, rx_from_, a);
+      }
+      break;
+    }
+  }
+  rx_req_.session.reset();
+}
+
+void Server::SendAction(const Session& session, const udp::endpoint& to, const proto::Action& a) {
+  // Any thread: a plain sendto on the bound socket's descriptor (datagram sends are atomic).
+  thread_local std::string payload, datagram;
+  a.SerializeToString(&payload);
+  wire::SealDatagram(wire::DatagramKind::kAction, session.id, session.key, payload, &datagram);
+  const ssize_t r = ::sendto(udp_fd_, datagram.data(), datagram.size(), MSG_DONTWAIT, to.data(),
+                             static_cast<socklen_t>(to.size()));
+  if (r < 0) core_.metrics.CountDrop(DropReason::kSendFailed);
+}
+
+void Server::WatchLoad() {
+  // Every 250 ms: shedding or degrading in the last tick sets the state; 2 s calm resets it.
+  load_timer_.expires_after(std::chrono::milliseconds(250));
+  load_timer_.async_wait([this](const std::error_code& ec) {
+    if (ec || core_.draining.load()) return;
+    const auto& m = core_.metrics;
+    const uint64_t shed = m.replies(proto::ACTION_SHED) + m.replies(proto::ACTION_DEADLINE_EXCEEDED);
+    const uint64_t degraded = m.replies(proto::ACTION_DEGRADED);
+    const auto before = core_.state.load();
+    proto::ServerState now = before;
+    if (shed > last_shed_) {
+      now = proto::SERVER_SHEDDING;
+      calm_ticks_ = 0;
+    } else if (degraded > last_degraded_) {
+      if (before != proto::SERVER_SHEDDING) now = proto::SERVER_DEGRADED;
+      calm_ticks_ = 0;
+    } else if (++calm_ticks_ >= 8) {
+      now = proto::SERVER_SERVING;
+    }
+    last_shed_ = shed;
+    last_degraded_ = degraded;
+    if (now != before) {
+      core_.state.store(now);
+      proto::ControlMessage msg;
+      if (now == proto::SERVER_SHEDDING) {
+        msg.mutable_notice()->set_kind(proto::NOTICE_SHEDDING_LOAD);
+        msg.mutable_notice()->set_message("overloaded: some requests are refused (ACTION_SHED)");
+        log::Get("server")->warn("overloaded: shedding requests");
+      } else if (now == proto::SERVER_SERVING) {
+        msg.mutable_notice()->set_kind(proto::NOTICE_LOAD_NORMAL);
+        msg.mutable_notice()->set_message("load normal");
+        log::Get("server")->info("load normal again");
+      }
+      if (msg.has_notice()) core_.Broadcast(msg);
+    }
+    WatchLoad();
+  });
+}
+
+void Server::Reload(std::shared_ptr<const models::Policy> policy) {
+  core_.scheduler->Reload(std::move(policy));
+}
+
+void Server::Shutdown() {
+  std::lock_guard<std::mutex> lock(shutdown_mutex_);
+  if (shut_down_) return;
+  shut_down_ = true;
+  auto logger = log::Get("server");
+  if (started_) logger->info("shutting down: {} sessions", core_.sessions.size());
+  core_.draining.store(true);
+  core_.state.store(proto::SERVER_DRAINING);
+  // Robots first: notice, goodbye; new connections are no longer accepted
+  proto::ControlMessage notice;
+  notice.mutable_notice()->set_kind(proto::NOTICE_SHUTTING_DOWN);
+  notice.mutable_notice()->set_message("server shutting down");
+  core_.Broadcast(notice);
+  core_.GoodbyeAll("server shutting down");
+  asio::post(io_, [this] {
+    std::error_code ec;
+    acceptor_.close(ec);
+    metrics_acceptor_.close(ec);
+    load_timer_.cancel();
+  });
+  // In-flight rows are answered, queued ones get SHUTTING_DOWN (the UDP socket is still open)
+  core_.scheduler->Stop();
+  // Give the goodbyes up to 1.5 s to drain, then stop the network
+  for (int i = 0; i < 150 && started_ && core_.open_connections() > 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  asio::post(io_, [this] {
+    std::error_code ec;
+    udp_.close(ec);
+  });
+  work_.reset();
+  io_.stop();
+  for (auto& t : threads_) t.join();
+  threads_.clear();
+  if (started_) logger->info("shut down");
+  done_.store(true);
+  done_.notify_all();
+}
+
+void Server::Wait() { done_.wait(false); }
+
+}  // namespace morphd::server

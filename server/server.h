@@ -1,0 +1,87 @@
+// The policy server: binds the control plane (TCP), the data plane (UDP) and the metrics
+// endpoint (HTTP, Prometheus text), runs the network threads and the scheduler.
+//
+//   Server s(config, policy);   // binds; throws ConfigError / std::system_error
+//   s.Start();                  // network threads + scheduler
+//   s.Reload(new_policy);       // hot swap between iterations, sessions stay
+//   s.Shutdown();               // graceful: notice + goodbye, in-flight rows answered
+//
+// Network threads only receive, authenticate, validate and hand over (data_plane.h); the one
+// scheduler thread owns the batch (scheduler.h). Thread-safety: all public methods may be
+// called from any thread; Shutdown() is idempotent and is called by the destructor.
+#pragma once
+
+#include <asio/executor_work_guard.hpp>
+#include <asio/io_context.hpp>
+#include <asio/ip/tcp.hpp>
+#include <asio/ip/udp.hpp>
+#include <asio/steady_timer.hpp>
+#include <array>
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "models/policy.h"
+#include "proto/server.pb.h"
+#include "server/core.h"
+
+namespace morphd::server {
+
+class Server : private ReplySink {
+ public:
+  Server(const proto::ServeConfig& config, std::shared_ptr<const models::Policy> policy);
+  ~Server() override;
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  void Start();
+  // Swaps the model between iterations; robots get NOTICE_MODEL_RELOADED once it serves.
+  // Throws ConfigError if the scheduler config does not fit the new model.
+  void Reload(std::shared_ptr<const models::Policy> policy);
+  void Shutdown();
+  // Blocks until Shutdown() has finished (from another thread or a signal handler).
+  void Wait();
+
+  uint16_t tcp_port() const { return tcp_port_; }
+  uint16_t udp_port() const { return core_.udp_port; }
+  uint16_t metrics_port() const { return metrics_port_; }  // 0 when off
+  const Metrics& metrics() const { return core_.metrics; }
+  Scheduler& scheduler() { return *core_.scheduler; }
+  size_t sessions() const { return core_.sessions.size(); }
+  proto::ServerState state() const { return core_.state.load(); }
+
+ private:
+  void SendAction(const Session& session, const asio::ip::udp::endpoint& to,
+                  const proto::Action& action) override;
+  void Accept();
+  void AcceptMetrics();
+  void Receive();
+  void OnDatagram(size_t n);
+  void WatchLoad();
+
+  ServerCore core_;  // outlives the io_context below
+  asio::io_context io_;
+  asio::executor_work_guard<asio::io_context::executor_type> work_;
+  asio::ip::tcp::acceptor acceptor_;
+  asio::ip::tcp::acceptor metrics_acceptor_;
+  asio::ip::udp::socket udp_;
+  int udp_fd_ = -1;
+  asio::steady_timer load_timer_;
+  uint16_t tcp_port_ = 0, metrics_port_ = 0;
+  // UDP receive state (one receive outstanding at a time)
+  std::array<uint8_t, 4097> rx_buf_;
+  asio::ip::udp::endpoint rx_from_;
+  proto::Observation rx_obs_;
+  Request rx_req_;
+  // Load watch (notices on SHEDDING / normal)
+  uint64_t last_shed_ = 0, last_degraded_ = 0;
+  int calm_ticks_ = 0;
+  std::vector<std::thread> threads_;
+  std::mutex shutdown_mutex_;
+  bool started_ = false, shut_down_ = false;
+  std::atomic<bool> done_{false};
+};
+
+}  // namespace morphd::server

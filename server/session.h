@@ -1,0 +1,81 @@
+// Sessions: one per connected robot, created by the control plane (TCP Hello), looked up by
+// the data plane (UDP) for every datagram. A session is small state: id, key, profile,
+// the replay window and counters. The history is not kept here: it travels in every packet.
+//
+// Thread-safety: SessionTable is safe from any thread (shared mutex; lookups take the shared
+// side). Session fields are immutable after creation except the replay window (its own mutex)
+// and the counters (relaxed atomics).
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <shared_mutex>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "proto/observation.h"
+#include "proto/robot.pb.h"
+#include "proto/wire.h"
+#include "proto/wire.pb.h"
+
+namespace morphd::server {
+
+enum class SequenceCheck { kAccept, kReplay, kStale, kMissing };
+
+// Sliding replay window over sequence numbers: accepts a number once, only if it is newer
+// than every number accepted before (older ones were overtaken; their answers are useless).
+// Distinguishes a duplicate of one of the last 64 accepted numbers (replay) from an older,
+// never-seen one (stale). Not thread-safe by itself (Session guards it).
+class ReplayWindow {
+ public:
+  SequenceCheck Check(uint64_t sequence);
+  uint64_t highest() const { return highest_; }
+
+ private:
+  uint64_t highest_ = 0;
+  uint64_t seen_ = 0;  // bit i: highest_ - i was accepted
+};
+
+struct Session {
+  uint64_t id = 0;
+  wire::SessionKey key{};
+  proto::RobotProfile profile;
+  std::array<float, obs::kProfileDim> profile_vector{};  // Table I order (proto/robot.h)
+  std::string client_name;
+  std::string robot_name;
+  double deadline_ms = 0;  // granted
+
+  // Replay window, under its mutex (UDP threads).
+  SequenceCheck CheckSequence(uint64_t sequence) {
+    std::lock_guard<std::mutex> lock(window_mutex_);
+    return window_.Check(sequence);
+  }
+
+  std::atomic<uint64_t> observations{0}, actions{0}, degraded{0}, shed{0}, invalid{0},
+      dropped{0};
+  proto::SessionCounters Counters() const;
+
+ private:
+  std::mutex window_mutex_;
+  ReplayWindow window_;
+};
+
+class SessionTable {
+ public:
+  // Adds `s`; false when max_sessions are open already (the caller refuses SERVER_FULL).
+  bool Add(std::shared_ptr<Session> s, size_t max_sessions);
+  void Remove(uint64_t id);
+  std::shared_ptr<Session> Find(uint64_t id) const;
+  size_t size() const;
+  std::vector<std::shared_ptr<Session>> All() const;
+
+ private:
+  mutable std::shared_mutex mutex_;
+  std::unordered_map<uint64_t, std::shared_ptr<Session>> sessions_;
+};
+
+}  // namespace morphd::server
