@@ -2,6 +2,7 @@
 
 #include <asio/post.hpp>
 #include <asio/read_until.hpp>
+#include <asio/strand.hpp>
 #include <asio/write.hpp>
 #include <sys/socket.h>
 

@@ -29,7 +29,7 @@
 
 namespace morphd::server {
 
-class Server : private ReplySink {
+class Server : public ReplySink {
  public:
   Server(const proto::ServeConfig& config, std::shared_ptr<const models::Policy> policy);
   ~Server() override;

@@ -9,6 +9,7 @@
 
 #include "proto/observation.h"
 #include "proto/version.h"
+#include "server/cli.h"
 
 namespace morphd::cli {
 namespace {
@@ -72,6 +73,7 @@ int RunBench(const std::vector<std::string>& args) {
 std::vector<Verb> AllVerbs() {
   std::vector<Verb> verbs;
   // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
+  for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
   verbs.push_back({"version", "print the version, source revision and library versions", RunVersion});

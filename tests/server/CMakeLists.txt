@@ -2,3 +2,6 @@
 morphd_test(server_wire_test
   SOURCES wire_test.cc
   DEPS morphd::proto GTest::gtest_main)
+morphd_test(server_test
+  SOURCES server_test.cc test_client.cc
+  DEPS morphd::server GTest::gtest_main)

@@ -1,0 +1,571 @@
+// End to end on 127.0.0.1 with real sockets: sessions, batched actions equal to a direct call
+// of the sampler, deadline degradation, shedding, every bad-input class, reload, metrics,
+// graceful shutdown. Uses small random policies (Policy::CreateRandom) so the suite is fast.
+#include "server/server.h"
+
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <thread>
+
+#include "proto/robot.h"
+#include "proto/textproto.h"
+#include "proto/wire.h"
+#include "server/session.h"
+#include "tests/server/test_client.h"
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::server {
+namespace {
+
+using testing::MakeHello;
+using testing::RandomObservation;
+using testing::TestClient;
+
+constexpr char kCred[] = "test-credential";
+
+proto::ServeConfig TestConfig() {
+  proto::ServeConfig c;
+  c.set_bind_address("127.0.0.1");
+  c.set_tcp_port(0);
+  c.set_udp_port(0);
+  c.set_metrics_port(0);
+  c.set_credential(kCred);
+  c.mutable_scheduler()->set_max_batch(16);
+  c.mutable_scheduler()->set_deadline_ms(2000);  // no degradation unless a test asks
+  c.mutable_log()->set_level("info");
+  return c;
+}
+
+std::shared_ptr<const models::Policy> RandomPolicy(uint64_t seed) {
+  proto::ModelArchitecture arch;  // the paper's sizes
+  return models::Policy::CreateRandom(arch, seed);
+}
+
+obs::PolicyInput InputOf(const proto::Observation& o, const proto::RobotProfile& p) {
+  obs::PolicyInput in;
+  std::copy(o.history().begin(), o.history().end(), in.history.begin());
+  std::copy(o.command().begin(), o.command().end(), in.command.begin());
+  std::copy(o.gait().begin(), o.gait().end(), in.gait.begin());
+  in.profile = ProfileVector(p);
+  return in;
+}
+
+// The action the server must send for (session, observation): a direct sampler call.
+std::array<float, 12> DirectAction(const models::Policy& policy, const models::SampleOptions& base,
+                                   uint64_t session, const proto::Observation& o,
+                                   const proto::RobotProfile& p) {
+  models::Workspace ws(policy, 1);
+  models::SampleOptions opt = base;
+  opt.seed = wire::RequestSeed(session, o.sequence());
+  std::array<float, 12> out{};
+  EXPECT_TRUE(models::Sample(policy, ws, InputOf(o, p), opt, out));
+  return out;
+}
+
+class ServerTest : public testing::LogCheckedTest {
+ protected:
+  void StartServer(const proto::ServeConfig& c, uint64_t model_seed = 7) {
+    policy_ = RandomPolicy(model_seed);
+    server_ = std::make_unique<Server>(c, policy_);
+    server_->Start();
+  }
+  void TearDown() override {
+    if (server_) server_->Shutdown();
+    server_.reset();
+    LogCheckedTest::TearDown();
+  }
+  std::unique_ptr<TestClient> Connect(const proto::RobotProfile& p) {
+    auto c = std::make_unique<TestClient>(server_->tcp_port());
+    auto r = c->Handshake(MakeHello(p, kCred));
+    EXPECT_TRUE(r.has_session()) << r.DebugString();
+    return c;
+  }
+  proto::RefusalCode RefusalFor(const proto::Hello& h, std::string* message = nullptr) {
+    TestClient c(server_->tcp_port());
+    auto r = c.Handshake(h);
+    EXPECT_TRUE(r.has_refusal()) << r.DebugString();
+    if (message) *message = r.refusal().message();
+    EXPECT_TRUE(c.WaitClosed());
+    return r.refusal().code();
+  }
+  uint64_t Drops(DropReason r) { return server_->metrics().drops(r); }
+
+  std::shared_ptr<const models::Policy> policy_;
+  std::unique_ptr<Server> server_;
+};
+
+TEST(ReplayWindowTest, AcceptsOnceAndNamesReplayAndStale) {
+  ReplayWindow w;
+  EXPECT_EQ(w.Check(0), SequenceCheck::kMissing);
+  EXPECT_EQ(w.Check(5), SequenceCheck::kAccept);
+  EXPECT_EQ(w.Check(5), SequenceCheck::kReplay);
+  EXPECT_EQ(w.Check(4), SequenceCheck::kStale);
+  EXPECT_EQ(w.Check(7), SequenceCheck::kAccept);
+  EXPECT_EQ(w.Check(5), SequenceCheck::kReplay);
+  EXPECT_EQ(w.Check(6), SequenceCheck::kStale);
+  EXPECT_EQ(w.Check(1000), SequenceCheck::kAccept);
+  EXPECT_EQ(w.Check(7), SequenceCheck::kStale);  // out of the 64 window: cannot tell, refused
+}
+
+TEST_F(ServerTest, SessionInfoAnnouncesTheModelAndLayout) {
+  StartServer(TestConfig());
+  auto c = Connect(testing::Go1Profile());
+  EXPECT_NE(c->session_id(), 0u);
+  EXPECT_EQ(c->info().model_identity(), policy_->identity());
+  EXPECT_EQ(c->info().layout_version(), static_cast<uint32_t>(obs::kLayoutVersion));
+  EXPECT_EQ(c->info().udp_port(), server_->udp_port());
+  EXPECT_EQ(c->info().diffusion_steps(), 60u);
+  EXPECT_EQ(c->info().sampler(), "ddpm");
+  EXPECT_DOUBLE_EQ(c->info().deadline_ms(), 2000);
+  EXPECT_EQ(server_->sessions(), 1u);
+  // Heartbeat and health
+  proto::ControlMessage hb;
+  hb.mutable_heartbeat()->set_client_time_us(99);
+  c->SendFrame(hb);
+  auto ack = c->ReadFrame();
+  ASSERT_TRUE(ack && ack->has_heartbeat_ack());
+  EXPECT_EQ(ack->heartbeat_ack().client_time_us(), 99u);
+  proto::ControlMessage hr;
+  hr.mutable_health_request();
+  c->SendFrame(hr);
+  auto health = c->ReadFrame();
+  ASSERT_TRUE(health && health->has_health());
+  EXPECT_EQ(health->health().state(), proto::SERVER_SERVING);
+  EXPECT_EQ(health->health().sessions(), 1u);
+  // Goodbye ends the session
+  proto::ControlMessage bye;
+  bye.mutable_goodbye()->set_reason("done");
+  c->SendFrame(bye);
+  EXPECT_TRUE(c->WaitClosed());
+  for (int i = 0; i < 100 && server_->sessions() > 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(server_->sessions(), 0u);
+}
+
+TEST_F(ServerTest, BatchedActionsEqualDirectSamplerCallsAcrossRobots) {
+  StartServer(TestConfig());
+  const std::vector<proto::RobotProfile> profiles = {testing::Go1Profile(), testing::Stoch4Profile(),
+                                                     testing::Stoch5Profile(), testing::Go1Profile()};
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (const auto& p : profiles) clients.push_back(Connect(p));
+  const auto opts = server_->scheduler().options();
+  uint32_t max_rows = 0;
+  for (uint64_t seq = 1; seq <= 6; ++seq) {
+    std::vector<proto::Observation> sent;
+    for (size_t i = 0; i < clients.size(); ++i) {  // all robots at once
+      sent.push_back(RandomObservation(seq, 100 * seq + i));
+      clients[i]->SendObservation(sent.back());
+    }
+    for (size_t i = 0; i < clients.size(); ++i) {
+      auto a = clients[i]->ReadAction();
+      ASSERT_TRUE(a) << "no reply for robot " << i << " seq " << seq;
+      ASSERT_EQ(a->status(), proto::ACTION_OK) << a->detail();
+      EXPECT_EQ(a->sequence(), seq);
+      EXPECT_EQ(a->client_send_time_us(), 1000 + seq);
+      EXPECT_EQ(a->steps_used(), 60u);
+      ASSERT_EQ(a->joint_targets_size(), 12);
+      max_rows = std::max(max_rows, a->batch_rows());
+      const auto want = DirectAction(*policy_, opts, clients[i]->session_id(), sent[i], profiles[i]);
+      for (int j = 0; j < 12; ++j)
+        EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5) << "robot " << i << " joint " << j;
+    }
+  }
+  // Under concurrency the batches really held more than one row
+  EXPECT_GT(max_rows, 1u);
+  EXPECT_GT(server_->metrics().batch_rows.Quantile(1.0), 1.0);
+  EXPECT_EQ(server_->metrics().replies(proto::ACTION_OK), 24u);
+  EXPECT_EQ(server_->metrics().deadline_misses.load(), 0u);
+}
+
+TEST_F(ServerTest, DdimServesItsStepsAndMatchesTheSampler) {
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_sampler("ddim");
+  cfg.mutable_scheduler()->set_steps(10);
+  StartServer(cfg);
+  auto c = Connect(testing::Stoch5Profile());
+  const auto o = RandomObservation(3, 42);
+  c->SendObservation(o);
+  auto a = c->ReadAction();
+  ASSERT_TRUE(a);
+  ASSERT_EQ(a->status(), proto::ACTION_OK);
+  EXPECT_EQ(a->steps_used(), 10u);
+  const auto want = DirectAction(*policy_, server_->scheduler().options(), c->session_id(), o,
+                                 testing::Stoch5Profile());
+  for (int j = 0; j < 12; ++j) EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5);
+}
+
+TEST_F(ServerTest, TightDeadlinesDegradeToFewerStepsAndSaySo) {
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_deadline_ms(1.0);  // far less than 60 steps of 8 rows take
+  StartServer(cfg);
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (int i = 0; i < 8; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  int degraded = 0, answered = 0;
+  for (uint64_t seq = 1; seq <= 5; ++seq) {
+    for (size_t i = 0; i < clients.size(); ++i)
+      clients[i]->SendObservation(RandomObservation(seq, seq * 10 + i));
+    for (auto& c : clients) {
+      auto a = c->ReadAction();
+      ASSERT_TRUE(a) << "every request gets a typed answer";
+      ++answered;
+      if (a->status() == proto::ACTION_DEGRADED) {
+        ++degraded;
+        EXPECT_LT(a->steps_used(), 60u);
+        EXPECT_GE(a->steps_used(), 1u);
+        ASSERT_EQ(a->joint_targets_size(), 12);
+        for (float v : a->joint_targets()) EXPECT_TRUE(std::isfinite(v));
+      } else {
+        EXPECT_TRUE(a->status() == proto::ACTION_OK || a->status() == proto::ACTION_DEADLINE_EXCEEDED)
+            << proto::ActionStatus_Name(a->status());
+      }
+    }
+  }
+  EXPECT_EQ(answered, 40);
+  EXPECT_GT(degraded, 0);
+  EXPECT_EQ(server_->metrics().replies(proto::ACTION_DEGRADED), static_cast<uint64_t>(degraded));
+  EXPECT_NE(server_->metrics().Render().find("morphd_degraded_total " + std::to_string(degraded)),
+            std::string::npos);
+}
+
+TEST_F(ServerTest, OverloadIsShedWithATypedStatus) {
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_max_batch(1);
+  cfg.mutable_scheduler()->set_queue_limit(1);
+  StartServer(cfg);
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (int i = 0; i < 6; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  for (size_t i = 0; i < clients.size(); ++i) clients[i]->SendObservation(RandomObservation(1, i));
+  int ok = 0, shed = 0;
+  for (auto& c : clients) {
+    auto a = c->ReadAction();
+    ASSERT_TRUE(a);
+    if (a->status() == proto::ACTION_OK) ++ok;
+    if (a->status() == proto::ACTION_SHED) {
+      ++shed;
+      EXPECT_EQ(a->joint_targets_size(), 0);
+      EXPECT_FALSE(a->detail().empty());
+    }
+  }
+  EXPECT_EQ(ok + shed, 6);
+  EXPECT_GE(shed, 1);
+  EXPECT_GE(ok, 1);
+  // The load watch notices within 250 ms and tells the robots
+  bool notice = false;
+  for (int i = 0; i < 4 && !notice; ++i) {
+    auto m = clients[0]->ReadFrame(500);
+    notice = m && m->has_notice() && m->notice().kind() == proto::NOTICE_SHEDDING_LOAD;
+  }
+  EXPECT_TRUE(notice);
+  ExpectLog(spdlog::level::warn, "overloaded");
+}
+
+TEST_F(ServerTest, BadDatagramsAreDroppedAndCountedByReason) {
+  StartServer(TestConfig());
+  auto c = Connect(testing::Go1Profile());
+  const std::string good = c->Seal(RandomObservation(1, 1));
+  auto expect_drop = [&](const std::string& bytes, DropReason r) {
+    const uint64_t before = Drops(r);
+    c->SendDatagram(bytes);
+    for (int i = 0; i < 200 && Drops(r) == before; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    EXPECT_EQ(Drops(r), before + 1) << DropReasonName(r);
+  };
+  expect_drop(good.substr(0, 20), DropReason::kTooShort);
+  expect_drop(std::string(5000, 'M'), DropReason::kTooLong);
+  std::string bad = good;
+  bad[0] = 'X';
+  expect_drop(bad, DropReason::kBadMagic);
+  bad = good;
+  bad[2] = 2;
+  expect_drop(bad, DropReason::kBadVersion);
+  bad = good;
+  bad[3] = 2;  // an Action sent to the server
+  expect_drop(bad, DropReason::kBadKind);
+  bad = good;
+  bad[4] ^= 0x55;
+  expect_drop(bad, DropReason::kUnknownSession);
+  bad = good;
+  bad[wire::kHeaderSize + 3] ^= 1;
+  expect_drop(bad, DropReason::kBadMac);
+  {  // a MAC-valid payload that is not an Observation
+    std::string d;
+    wire::SealDatagram(wire::DatagramKind::kObservation, c->session_id(), c->key(),
+                       std::string("\xff\xff\xff\xff\xff", 5), &d);
+    expect_drop(d, DropReason::kMalformed);
+  }
+  // A forged datagram under another key
+  {
+    std::string d;
+    wire::SealDatagram(wire::DatagramKind::kObservation, c->session_id(), wire::RandomKey(),
+                       RandomObservation(2, 1).SerializeAsString(), &d);
+    expect_drop(d, DropReason::kBadMac);
+  }
+  // None of these got an answer; the good one does, its replay and an older one do not
+  c->SendDatagram(good);
+  auto a = c->ReadAction();
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->status(), proto::ACTION_OK);
+  expect_drop(good, DropReason::kReplay);
+  c->SendObservation(RandomObservation(5, 5));
+  ASSERT_TRUE(c->ReadAction());
+  expect_drop(c->Seal(RandomObservation(3, 3)), DropReason::kStale);
+  EXPECT_FALSE(c->ReadAction(100)) << "dropped datagrams are never answered";
+  // The counters reach the Prometheus text
+  EXPECT_NE(server_->metrics().Render().find("morphd_dropped_packets_total{reason=\"bad_mac\"} 2"),
+            std::string::npos);
+}
+
+TEST_F(ServerTest, AuthenticatedBadContentGetsInvalidObservation) {
+  StartServer(TestConfig());
+  auto c = Connect(testing::Stoch4Profile());
+  uint64_t seq = 1;
+  auto expect_invalid = [&](proto::Observation o, const std::string& detail) {
+    o.set_sequence(seq++);
+    c->SendObservation(o);
+    auto a = c->ReadAction();
+    ASSERT_TRUE(a) << detail;
+    EXPECT_EQ(a->status(), proto::ACTION_INVALID_OBSERVATION) << detail;
+    EXPECT_NE(a->detail().find(detail), std::string::npos) << a->detail();
+    EXPECT_EQ(a->joint_targets_size(), 0);
+  };
+  auto o = RandomObservation(0, 1);
+  o.mutable_history()->RemoveLast();
+  expect_invalid(o, "history has 203 values, expected 204");
+  o = RandomObservation(0, 1);
+  o.add_history(0.f);
+  expect_invalid(o, "history has 205 values");
+  o = RandomObservation(0, 1);
+  o.clear_command();
+  expect_invalid(o, "command has 0 values");
+  o = RandomObservation(0, 1);
+  o.add_gait(1.f);
+  expect_invalid(o, "gait has 4 values");
+  o = RandomObservation(0, 1);
+  o.set_history(17, std::nanf(""));
+  expect_invalid(o, "history[17] is not finite");
+  o = RandomObservation(0, 1);
+  o.set_command(1, INFINITY);
+  expect_invalid(o, "command[1] is not finite");
+  o = RandomObservation(0, 1);
+  o.set_gait(0, -INFINITY);
+  expect_invalid(o, "gait[0] is not finite");
+  // A missing sequence number
+  o = RandomObservation(0, 1);
+  o.clear_sequence();
+  c->SendObservation(o);
+  auto a = c->ReadAction();
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->status(), proto::ACTION_INVALID_OBSERVATION);
+  EXPECT_NE(a->detail().find("sequence"), std::string::npos);
+  // Still serving
+  c->SendObservation(RandomObservation(seq, 9));
+  a = c->ReadAction();
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->status(), proto::ACTION_OK);
+  EXPECT_EQ(server_->metrics().replies(proto::ACTION_INVALID_OBSERVATION), 8u);
+}
+
+TEST_F(ServerTest, BadHellosGetTypedRefusals) {
+  auto cfg = TestConfig();
+  cfg.set_max_sessions(1);
+  StartServer(cfg);
+  auto h = MakeHello(testing::Go1Profile(), kCred);
+  h.set_protocol_version(2);
+  EXPECT_EQ(RefusalFor(h), proto::REFUSAL_UNSUPPORTED_VERSION);
+  h = MakeHello(testing::Go1Profile(), "wrong");
+  EXPECT_EQ(RefusalFor(h), proto::REFUSAL_BAD_CREDENTIAL);
+  h = MakeHello(testing::Go1Profile(), "");
+  EXPECT_EQ(RefusalFor(h), proto::REFUSAL_BAD_CREDENTIAL);
+  h = MakeHello(testing::Go1Profile(), kCred);
+  h.set_layout_version(obs::kLayoutVersion + 1);
+  EXPECT_EQ(RefusalFor(h), proto::REFUSAL_LAYOUT_MISMATCH);
+  h = MakeHello(testing::Go1Profile(), kCred);
+  h.clear_profile();
+  EXPECT_EQ(RefusalFor(h), proto::REFUSAL_INVALID_PROFILE);
+  std::string msg;
+  h = MakeHello(testing::Go1Profile(), kCred);
+  h.mutable_profile()->set_base_mass(-1);
+  EXPECT_EQ(RefusalFor(h, &msg), proto::REFUSAL_INVALID_PROFILE);
+  EXPECT_NE(msg.find("profile.base_mass"), std::string::npos) << msg;
+  h = MakeHello(testing::Go1Profile(), kCred);
+  h.mutable_profile()->set_thigh_length(std::nan(""));
+  EXPECT_EQ(RefusalFor(h, &msg), proto::REFUSAL_INVALID_PROFILE);
+  EXPECT_NE(msg.find("profile.thigh_length"), std::string::npos) << msg;
+  h = MakeHello(testing::Go1Profile(), kCred);
+  h.mutable_profile()->clear_shank_mass();
+  EXPECT_EQ(RefusalFor(h, &msg), proto::REFUSAL_INVALID_PROFILE);
+  h = MakeHello(testing::Go1Profile(), kCred);
+  h.set_requested_deadline_ms(-3);
+  EXPECT_EQ(RefusalFor(h), proto::REFUSAL_MALFORMED);
+  // Full: one session is allowed
+  auto first = Connect(testing::Go1Profile());
+  EXPECT_EQ(RefusalFor(MakeHello(testing::Go1Profile(), kCred)), proto::REFUSAL_SERVER_FULL);
+  EXPECT_GE(server_->metrics().refusals.load(), 10u);
+}
+
+TEST_F(ServerTest, MalformedControlStreamsAreRefusedAndClosed) {
+  StartServer(TestConfig());
+  auto refusal_after = [&](const std::string& bytes) {
+    TestClient c(server_->tcp_port());
+    c.SendBytes(bytes);
+    auto r = c.ReadFrame();
+    EXPECT_TRUE(c.WaitClosed());
+    return r && r->has_refusal() ? r->refusal().code() : proto::REFUSAL_UNSPECIFIED;
+  };
+  // Garbage frame
+  EXPECT_EQ(refusal_after(std::string("\x00\x00\x00\x03\xff\xff\xff", 7)), proto::REFUSAL_MALFORMED);
+  // Oversized length prefix
+  EXPECT_EQ(refusal_after(std::string("\x7f\x00\x00\x00", 4)), proto::REFUSAL_MALFORMED);
+  // First frame not a Hello
+  {
+    proto::ControlMessage m;
+    m.mutable_heartbeat();
+    std::string s;
+    wire::AppendFrame(m, &s);
+    EXPECT_EQ(refusal_after(s), proto::REFUSAL_MALFORMED);
+  }
+  // A second Hello in a session ends it
+  auto c = Connect(testing::Go1Profile());
+  proto::ControlMessage again;
+  *again.mutable_hello() = MakeHello(testing::Go1Profile(), kCred);
+  c->SendFrame(again);
+  auto r = c->ReadFrame();
+  ASSERT_TRUE(r && r->has_refusal());
+  EXPECT_EQ(r->refusal().code(), proto::REFUSAL_MALFORMED);
+  EXPECT_TRUE(c->WaitClosed());
+  // The session is gone: its datagrams are unknown now
+  for (int i = 0; i < 100 && server_->sessions() > 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(server_->sessions(), 0u);
+  const uint64_t before = Drops(DropReason::kUnknownSession);
+  c->SendObservation(RandomObservation(1, 1));
+  for (int i = 0; i < 200 && Drops(DropReason::kUnknownSession) == before; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  EXPECT_EQ(Drops(DropReason::kUnknownSession), before + 1);
+}
+
+TEST_F(ServerTest, HalfOpenPeersAreReapedByTimeouts) {
+  auto cfg = TestConfig();
+  cfg.set_hello_timeout_ms(100);
+  cfg.set_session_timeout_ms(200);
+  StartServer(cfg);
+  // Connects and says nothing
+  TestClient silent(server_->tcp_port());
+  auto r = silent.ReadFrame(2000);
+  ASSERT_TRUE(r && r->has_refusal());
+  EXPECT_EQ(r->refusal().code(), proto::REFUSAL_TIMEOUT);
+  EXPECT_TRUE(silent.WaitClosed());
+  // Sends half a frame
+  TestClient half(server_->tcp_port());
+  half.SendBytes(std::string("\x00\x00\x01\x00\x0a", 5));
+  r = half.ReadFrame(2000);
+  ASSERT_TRUE(r && r->has_refusal());
+  EXPECT_EQ(r->refusal().code(), proto::REFUSAL_TIMEOUT);
+  // Opens a session, then goes silent: goodbye after the session timeout, session removed
+  auto c = Connect(testing::Go1Profile());
+  EXPECT_EQ(server_->sessions(), 1u);
+  r = c->ReadFrame(2000);
+  ASSERT_TRUE(r && r->has_goodbye());
+  EXPECT_NE(r->goodbye().reason().find("timeout"), std::string::npos);
+  EXPECT_TRUE(c->WaitClosed());
+  EXPECT_EQ(server_->sessions(), 0u);
+}
+
+TEST_F(ServerTest, HotReloadSwapsTheModelWithoutDroppingSessions) {
+  StartServer(TestConfig(), /*model_seed=*/7);
+  auto c = Connect(testing::Stoch4Profile());
+  const auto o1 = RandomObservation(1, 11);
+  c->SendObservation(o1);
+  auto a = c->ReadAction();
+  ASSERT_TRUE(a && a->status() == proto::ACTION_OK);
+  const auto opts = server_->scheduler().options();
+  const auto old_want = DirectAction(*policy_, opts, c->session_id(), o1, testing::Stoch4Profile());
+  EXPECT_NEAR(a->joint_targets(0), old_want[0], 1e-5);
+  auto next = RandomPolicy(8);
+  server_->Reload(next);
+  auto n = c->ReadFrame(3000);
+  ASSERT_TRUE(n && n->has_notice()) << (n ? n->DebugString() : "nothing");
+  EXPECT_EQ(n->notice().kind(), proto::NOTICE_MODEL_RELOADED);
+  EXPECT_EQ(n->notice().model_identity(), next->identity());
+  EXPECT_EQ(server_->sessions(), 1u);
+  const auto o2 = RandomObservation(2, 12);
+  c->SendObservation(o2);
+  a = c->ReadAction();
+  ASSERT_TRUE(a && a->status() == proto::ACTION_OK);
+  const auto want = DirectAction(*next, opts, c->session_id(), o2, testing::Stoch4Profile());
+  for (int j = 0; j < 12; ++j) EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5);
+  EXPECT_EQ(server_->metrics().model_reloads.load(), 1u);
+}
+
+TEST_F(ServerTest, MetricsEndpointServesPrometheusText) {
+  StartServer(TestConfig());
+  auto c = Connect(testing::Go1Profile());
+  c->SendObservation(RandomObservation(1, 1));
+  ASSERT_TRUE(c->ReadAction());
+  auto get = [&](const std::string& path) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(server_->metrics_port());
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
+    ::send(fd, req.data(), req.size(), 0);
+    std::string resp;
+    char buf[4096];
+    ssize_t n;
+    while ((n = ::recv(fd, buf, sizeof buf, 0)) > 0) resp.append(buf, n);
+    ::close(fd);
+    return resp;
+  };
+  const std::string m = get("/metrics");
+  EXPECT_EQ(m.rfind("HTTP/1.0 200 OK", 0), 0u);
+  for (const char* name :
+       {"morphd_requests_total 1", "morphd_replies_total{status=\"ACTION_OK\"} 1", "morphd_sessions 1",
+        "morphd_batch_rows_bucket{le=\"1\"} ", "morphd_queue_seconds_count 1",
+        "morphd_compute_seconds_bucket", "morphd_deadline_misses_total 0", "morphd_degraded_total 0",
+        "morphd_shed_total 0", "morphd_dropped_packets_total{reason=\"replay\"} 0"})
+    EXPECT_NE(m.find(name), std::string::npos) << name;
+  EXPECT_EQ(get("/other").rfind("HTTP/1.0 404", 0), 0u);
+}
+
+TEST_F(ServerTest, GracefulShutdownTellsRobotsAndAnswersInFlight) {
+  StartServer(TestConfig());
+  auto c = Connect(testing::Go1Profile());
+  c->SendObservation(RandomObservation(1, 1));
+  ASSERT_TRUE(c->ReadAction());
+  std::thread stopper([&] { server_->Shutdown(); });
+  auto n = c->ReadFrame();
+  ASSERT_TRUE(n && n->has_notice());
+  EXPECT_EQ(n->notice().kind(), proto::NOTICE_SHUTTING_DOWN);
+  auto bye = c->ReadFrame();
+  ASSERT_TRUE(bye && bye->has_goodbye());
+  EXPECT_TRUE(c->WaitClosed());
+  stopper.join();
+  EXPECT_EQ(server_->state(), proto::SERVER_DRAINING);
+}
+
+TEST_F(ServerTest, BadConfigIsRefusedWithTheFieldName) {
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_steps(10);  // ddpm needs K
+  try {
+    Server s(cfg, RandomPolicy(1));
+    ADD_FAILURE() << "accepted ddpm with 10 steps";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("scheduler.steps"), std::string::npos);
+  }
+  cfg = TestConfig();
+  cfg.mutable_scheduler()->set_max_batch(0);
+  EXPECT_THROW(Server s(cfg, RandomPolicy(1)), ConfigError);
+  cfg = TestConfig();
+  cfg.mutable_scheduler()->set_sampler("euler");
+  EXPECT_THROW(Server s(cfg, RandomPolicy(1)), ConfigError);
+}
+
+}  // namespace
+}  // namespace morphd::server
