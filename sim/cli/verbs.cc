@@ -10,6 +10,7 @@
 #include "proto/observation.h"
 #include "proto/version.h"
 #include "server/cli.h"
+#include "sim/farm/cli.h"
 
 namespace morphd::cli {
 namespace {
@@ -50,6 +51,7 @@ int RunDemo(const std::vector<std::string>& args) {
 // its figures beside a baseline measured in the same run. Modules add their target here.
 std::vector<Verb> AllBenches() {
   std::vector<Verb> benches;
+  for (auto& b : farm::FarmBenches()) benches.push_back(std::move(b));
   return benches;
 }
 
@@ -74,6 +76,7 @@ std::vector<Verb> AllVerbs() {
   std::vector<Verb> verbs;
   // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
   for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
   verbs.push_back({"version", "print the version, source revision and library versions", RunVersion});

@@ -1,0 +1,364 @@
+#include "sim/farm/loadgen.h"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <random>
+#include <thread>
+#include <unordered_map>
+
+#include "proto/logging.h"
+#include "proto/observation.h"
+#include "proto/wire.h"
+#include "proto/wire.pb.h"
+
+namespace morphd::farm {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr int kRing = 512;  // in-flight requests remembered per robot (10 s at 50 Hz)
+
+int64_t Ns(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
+
+proto::RobotProfile Profile(int i) {
+  // Go1, Stoch 4, Stoch 5 (paper Table I), in turn
+  static const double t[3][9] = {{0.40, 0.13, 0.08, 0.23, 0.24, 4.80, 0.51, 0.89, 0.16},
+                                 {0.54, 0.20, 0.12, 0.30, 0.35, 9.75, 0.94, 2.49, 0.38},
+                                 {0.67, 0.26, 0.135, 0.35, 0.35, 38.07, 2.61, 4.88, 1.5}};
+  const double* v = t[i % 3];
+  proto::RobotProfile p;
+  p.set_body_length(v[0]);
+  p.set_body_width(v[1]);
+  p.set_abduction_length(v[2]);
+  p.set_thigh_length(v[3]);
+  p.set_shank_length(v[4]);
+  p.set_base_mass(v[5]);
+  p.set_abduction_mass(v[6]);
+  p.set_thigh_mass(v[7]);
+  p.set_shank_mass(v[8]);
+  return p;
+}
+
+bool SendAll(int fd, const std::string& s) {
+  size_t off = 0;
+  while (off < s.size()) {
+    const ssize_t n = ::send(fd, s.data() + off, s.size() - off, MSG_NOSIGNAL);
+    if (n <= 0) return false;
+    off += static_cast<size_t>(n);
+  }
+  return true;
+}
+
+struct Robot {
+  int tcp = -1;
+  uint64_t session = 0;
+  wire::SessionKey key{};
+  proto::Observation obs;
+  double phase_s = 0;
+  std::unique_ptr<std::atomic<int64_t>[]> intended_ns;  // by sequence % kRing
+  std::unique_ptr<std::atomic<uint64_t>[]> slot_seq;    // sequence the slot holds
+};
+
+// Opens one session; "" on success, else why not.
+std::string Handshake(const LoadgenConfig& c, int index, sockaddr_in server, Robot* r,
+                      uint16_t* udp_port) {
+  r->tcp = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (::connect(r->tcp, reinterpret_cast<sockaddr*>(&server), sizeof server) != 0)
+    return std::string("connect: ") + std::strerror(errno);
+  int one = 1;
+  ::setsockopt(r->tcp, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  proto::ControlMessage m;
+  auto* h = m.mutable_hello();
+  h->set_protocol_version(wire::kProtocolVersion);
+  h->set_client_name("morphd-loadgen robot " + std::to_string(index));
+  *h->mutable_profile() = Profile(index);
+  h->set_credential(c.credential);
+  h->set_layout_version(obs::kLayoutVersion);
+  h->set_robot_name(index % 3 == 0 ? "go1" : index % 3 == 1 ? "stoch4" : "stoch5");
+  if (c.requested_deadline_ms > 0) h->set_requested_deadline_ms(c.requested_deadline_ms);
+  std::string frame;
+  wire::AppendFrame(m, &frame);
+  if (!SendAll(r->tcp, frame)) return "send hello failed";
+  wire::FrameReader reader;
+  std::string payload;
+  const auto until = Clock::now() + std::chrono::seconds(5);
+  while (reader.Next(&payload) != wire::FrameReader::Result::kFrame) {
+    pollfd p{r->tcp, POLLIN, 0};
+    const int left = static_cast<int>(
+        std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count());
+    if (left <= 0 || ::poll(&p, 1, left) <= 0) return "no answer to hello";
+    char buf[2048];
+    const ssize_t n = ::recv(r->tcp, buf, sizeof buf, 0);
+    if (n <= 0) return "connection closed during hello";
+    reader.Append(std::string_view(buf, static_cast<size_t>(n)));
+  }
+  proto::ControlMessage reply;
+  if (!reply.ParseFromString(payload)) return "unparsable answer to hello";
+  if (reply.has_refusal())
+    return "refused: " + proto::RefusalCode_Name(reply.refusal().code()) + ": " +
+           reply.refusal().message();
+  if (!reply.has_session() || reply.session().session_key().size() != wire::kKeySize)
+    return "unexpected answer to hello";
+  r->session = reply.session().session_id();
+  std::memcpy(r->key.data(), reply.session().session_key().data(), wire::kKeySize);
+  *udp_port = static_cast<uint16_t>(reply.session().udp_port());
+  return "";
+}
+
+}  // namespace
+
+LoadgenResult RunLoad(const LoadgenConfig& c) {
+  LoadgenResult res;
+  res.robots = c.robots;
+  sockaddr_in server{};
+  server.sin_family = AF_INET;
+  server.sin_port = htons(c.tcp_port);
+  if (::inet_pton(AF_INET, c.host.c_str(), &server.sin_addr) != 1) {
+    res.error = "host '" + c.host + "' is not an IPv4 address";
+    return res;
+  }
+  // Sessions
+  std::mt19937_64 rng(c.seed);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  const double period = 1.0 / c.rate_hz;
+  std::vector<Robot> robots(c.robots);
+  std::unordered_map<uint64_t, int> by_session;
+  uint16_t udp_port = 0;
+  for (int i = 0; i < c.robots; ++i) {
+    Robot& r = robots[i];
+    const std::string e = Handshake(c, i, server, &r, &udp_port);
+    if (!e.empty()) {
+      res.error = "robot " + std::to_string(i) + ": " + e;
+      for (auto& x : robots)
+        if (x.tcp >= 0) ::close(x.tcp);
+      return res;
+    }
+    by_session[r.session] = i;
+    r.phase_s = u01(rng) * period;
+    r.intended_ns.reset(new std::atomic<int64_t>[kRing]);
+    r.slot_seq.reset(new std::atomic<uint64_t>[kRing]);
+    for (int k = 0; k < kRing; ++k) {
+      r.intended_ns[k].store(0);
+      r.slot_seq[k].store(0);
+    }
+    // A synthetic, plausible observation (fixed per robot; the server does not care)
+    for (int t = 0; t < obs::kHistoryLength; ++t)
+      for (int j = 0; j < obs::kStepDim; ++j)
+        r.obs.add_history(j == 2 ? -1.f : static_cast<float>(0.2 * (u01(rng) - 0.5)));
+    r.obs.add_command(0.5f);
+    r.obs.add_command(0.f);
+    r.obs.add_command(0.f);
+    r.obs.add_gait(0.5f);
+    r.obs.add_gait(0.f);
+    r.obs.add_gait(0.f);
+  }
+  const int udp = ::socket(AF_INET, SOCK_DGRAM, 0);
+  int buf = 4 << 20;
+  ::setsockopt(udp, SOL_SOCKET, SO_RCVBUF, &buf, sizeof buf);
+  ::setsockopt(udp, SOL_SOCKET, SO_SNDBUF, &buf, sizeof buf);
+  sockaddr_in data = server;
+  data.sin_port = htons(udp_port);
+
+  // Schedule: robot order by phase
+  std::vector<int> order(c.robots);
+  for (int i = 0; i < c.robots; ++i) order[i] = i;
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return robots[a].phase_s < robots[b].phase_s; });
+  const auto t0 = Clock::now() + std::chrono::milliseconds(20);
+  const auto measure_from = t0 + std::chrono::duration_cast<Clock::duration>(
+                                     std::chrono::duration<double>(c.warmup_seconds));
+  const auto t_end = measure_from + std::chrono::duration_cast<Clock::duration>(
+                                        std::chrono::duration<double>(c.seconds));
+  const int64_t measure_from_ns = Ns(measure_from);
+  const int64_t usable_ns = static_cast<int64_t>(c.usable_ms * 1e6);
+
+  std::atomic<bool> stop{false};
+  std::atomic<uint64_t> answered{0};
+  // Receiver: authenticate, match to its intended send time, record
+  std::thread receiver([&] {
+    uint8_t b[4096];
+    proto::Action a;
+    double batch_sum = 0, steps_sum = 0;
+    uint64_t batch_n = 0, steps_n = 0;
+    while (!stop.load(std::memory_order_relaxed)) {
+      pollfd p{udp, POLLIN, 0};
+      if (::poll(&p, 1, 20) <= 0) continue;
+      const ssize_t n = ::recv(udp, b, sizeof b, 0);
+      const auto now_ns = Ns(Clock::now());
+      if (n <= 0) continue;
+      std::span<const uint8_t> d(b, static_cast<size_t>(n));
+      wire::DatagramHeader h;
+      std::string_view payload;
+      if (wire::PeekDatagram(d, wire::DatagramKind::kAction, &h) != wire::DatagramError::kNone)
+        continue;
+      auto it = by_session.find(h.session_id);
+      if (it == by_session.end()) continue;
+      Robot& r = robots[it->second];
+      if (wire::OpenDatagram(d, r.key, &payload) != wire::DatagramError::kNone) continue;
+      if (!a.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) continue;
+      const int slot = static_cast<int>(a.sequence() % kRing);
+      if (r.slot_seq[slot].load(std::memory_order_acquire) != a.sequence()) continue;
+      const int64_t intended = r.intended_ns[slot].load(std::memory_order_relaxed);
+      if (intended < measure_from_ns) continue;
+      r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
+      answered.fetch_add(1, std::memory_order_relaxed);
+      const int64_t lat = now_ns - intended;
+      if (a.batch_rows() > 0) {
+        batch_sum += a.batch_rows();
+        ++batch_n;
+      }
+      switch (a.status()) {
+        case proto::ACTION_OK:
+        case proto::ACTION_DEGRADED:
+          (a.status() == proto::ACTION_OK ? res.ok : res.degraded)++;
+          steps_sum += a.steps_used();
+          ++steps_n;
+          if (lat > usable_ns) {
+            ++res.late;
+          }
+          res.rtt.Record(static_cast<uint64_t>(std::max<int64_t>(lat, 0) / 1000));
+          break;
+        case proto::ACTION_SHED: ++res.shed; res.rtt.RecordMissing(); break;
+        case proto::ACTION_DEADLINE_EXCEEDED: ++res.deadline_exceeded; res.rtt.RecordMissing(); break;
+        case proto::ACTION_INVALID_OBSERVATION: ++res.invalid; res.rtt.RecordMissing(); break;
+        default: ++res.other; res.rtt.RecordMissing(); break;
+      }
+    }
+    res.mean_batch_rows = batch_n ? batch_sum / batch_n : 0;
+    res.mean_steps = steps_n ? steps_sum / steps_n : 0;
+  });
+
+  // Sender, on the fixed schedule (this thread)
+  LatencyHistogram lag;
+  uint64_t measured = 0;
+  std::string payload, datagram;
+  auto next_heartbeat = t0 + std::chrono::seconds(1);
+  for (uint64_t k = 0;; ++k) {
+    bool any = false;
+    for (int i : order) {
+      Robot& r = robots[i];
+      const auto intended = t0 + std::chrono::duration_cast<Clock::duration>(
+                                     std::chrono::duration<double>(r.phase_s + k * period));
+      if (intended >= t_end) continue;
+      any = true;
+      std::this_thread::sleep_until(intended);
+      const uint64_t seq = k + 1;
+      const int slot = static_cast<int>(seq % kRing);
+      r.intended_ns[slot].store(Ns(intended), std::memory_order_relaxed);
+      r.slot_seq[slot].store(seq, std::memory_order_release);
+      r.obs.set_sequence(seq);
+      r.obs.set_client_send_time_us(static_cast<uint64_t>(Ns(intended) / 1000));
+      r.obs.SerializeToString(&payload);
+      wire::SealDatagram(wire::DatagramKind::kObservation, r.session, r.key, payload, &datagram);
+      ::sendto(udp, datagram.data(), datagram.size(), 0, reinterpret_cast<sockaddr*>(&data),
+               sizeof data);
+      const auto sent = Clock::now();
+      if (intended >= measure_from) {
+        ++measured;
+        lag.Record(static_cast<uint64_t>(
+            std::chrono::duration_cast<std::chrono::microseconds>(sent - intended).count()));
+      }
+    }
+    if (!any) break;
+    if (Clock::now() > next_heartbeat) {  // keep the sessions alive on long runs
+      next_heartbeat += std::chrono::seconds(1);
+      proto::ControlMessage hb;
+      hb.mutable_heartbeat()->set_client_time_us(0);
+      std::string f;
+      wire::AppendFrame(hb, &f);
+      char sink[4096];
+      for (auto& r : robots) {
+        ::send(r.tcp, f.data(), f.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+        while (::recv(r.tcp, sink, sizeof sink, MSG_DONTWAIT) > 0) {
+        }
+      }
+    }
+  }
+  // Drain late replies, then stop
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  stop.store(true);
+  receiver.join();
+  res.sent = measured;
+  res.lost = measured - std::min(measured, answered.load());
+  for (uint64_t i = 0; i < res.lost; ++i) res.rtt.RecordMissing();
+  res.send_lag_p99_us = lag.QuantileUs(0.99);
+  // Goodbye
+  proto::ControlMessage bye;
+  bye.mutable_goodbye()->set_reason("loadgen done");
+  std::string f;
+  wire::AppendFrame(bye, &f);
+  for (auto& r : robots) {
+    ::send(r.tcp, f.data(), f.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    ::close(r.tcp);
+  }
+  ::close(udp);
+  return res;
+}
+
+bool Meets(const LoadgenResult& r, const CapacityCriteria& c) {
+  return r.error.empty() && r.sent > 0 && r.p_ms(0.99) <= c.p99_ms &&
+         r.miss_fraction() < c.max_miss_fraction && r.degraded_fraction() <= c.max_degraded_fraction;
+}
+
+std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& counts,
+                                 const CapacityCriteria& c, int patience,
+                                 void (*on_point)(const LoadgenResult&, void*), void* user) {
+  std::vector<LoadgenResult> out;
+  int fails = 0;
+  for (int n : counts) {
+    config.robots = n;
+    config.seed = config.seed * 6364136223846793005ull + 1442695040888963407ull;
+    out.push_back(RunLoad(config));
+    if (on_point) on_point(out.back(), user);
+    if (!out.back().error.empty()) break;
+    fails = Meets(out.back(), c) ? 0 : fails + 1;
+    if (fails >= patience) break;
+  }
+  return out;
+}
+
+int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c) {
+  int knee = 0;
+  for (const auto& p : points) {
+    if (!Meets(p, c)) break;
+    knee = p.robots;
+  }
+  return knee;
+}
+
+std::string PointJson(const LoadgenResult& r) {
+  char b[1024];
+  auto ms = [&](double q) {
+    const double v = r.p_ms(q);
+    return v >= LatencyHistogram::kMissingUs / 1000.0 ? -1.0 : v;  // -1: among the misses
+  };
+  std::snprintf(b, sizeof b,
+                "{\"robots\": %d, \"sent\": %llu, \"p50_ms\": %.3f, \"p90_ms\": %.3f, "
+                "\"p99_ms\": %.3f, \"p999_ms\": %.3f, \"max_ms\": %.3f, \"miss_fraction\": %.5f, "
+                "\"degraded_fraction\": %.5f, \"ok\": %llu, \"degraded\": %llu, \"late\": %llu, "
+                "\"lost\": %llu, \"shed\": %llu, \"deadline_exceeded\": %llu, "
+                "\"mean_batch_rows\": %.2f, \"mean_steps\": %.2f, \"send_lag_p99_us\": %.0f%s%s%s}",
+                r.robots, static_cast<unsigned long long>(r.sent), ms(0.5), ms(0.9), ms(0.99),
+                ms(0.999), r.rtt.max_us() / 1000.0, r.miss_fraction(), r.degraded_fraction(),
+                static_cast<unsigned long long>(r.ok), static_cast<unsigned long long>(r.degraded),
+                static_cast<unsigned long long>(r.late), static_cast<unsigned long long>(r.lost),
+                static_cast<unsigned long long>(r.shed),
+                static_cast<unsigned long long>(r.deadline_exceeded), r.mean_batch_rows,
+                r.mean_steps, r.send_lag_p99_us, r.error.empty() ? "" : ", \"error\": \"",
+                r.error.c_str(), r.error.empty() ? "" : "\"");
+  return b;
+}
+
+}  // namespace morphd::farm

@@ -1,0 +1,78 @@
+// The open-loop load generator (issue 8): N virtual robots without physics speak the real wire
+// protocol (proto/README.md) to a policy server: one TCP session each, synthetic observations
+// over UDP on a fixed 50 Hz schedule with a random phase per robot. Sends follow the schedule
+// whatever the replies do (open loop), and every latency is measured from the INTENDED send
+// time, so a stalled server or a late sender shows up in the figures (no coordinated omission,
+// after wrk2). Latencies go into an HDR-style histogram (latency_histogram.h).
+//
+// A request is usable when an ACTION_OK or ACTION_DEGRADED reply arrives within
+// `usable_ms` of its intended send time; anything else (late, shed, deadline exceeded, invalid,
+// lost) is a miss and ranks as +inf in the percentiles.
+//
+// Thread-safety: RunLoad is reentrant (each call owns its sockets and threads: one sender, one
+// receiver). Blocking; returns after `seconds` plus a short drain.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sim/farm/latency_histogram.h"
+
+namespace morphd::farm {
+
+struct LoadgenConfig {
+  std::string host = "127.0.0.1";  // server address (IPv4)
+  uint16_t tcp_port = 7800;        // control plane
+  std::string credential = "morphd-dev";
+  int robots = 10;                 // virtual robots (sessions)
+  double rate_hz = 50;             // per robot
+  double seconds = 3;              // measured duration
+  double warmup_seconds = 0.5;     // sent but not measured, before the measured part
+  double usable_ms = 10;           // a reply later than this after the intended send is a miss
+  double requested_deadline_ms = 0;  // Hello.requested_deadline_ms (0 = server default)
+  uint64_t seed = 1;               // phases and synthetic observations
+};
+
+struct LoadgenResult {
+  int robots = 0;
+  uint64_t sent = 0;        // measured requests
+  uint64_t ok = 0, degraded = 0, shed = 0, deadline_exceeded = 0, invalid = 0, other = 0;
+  uint64_t lost = 0;        // no reply at all
+  uint64_t late = 0;        // OK/DEGRADED but after usable_ms
+  LatencyHistogram rtt;     // us from the intended send time; misses rank last
+  double send_lag_p99_us = 0;  // how late the generator itself sent (its own health)
+  double mean_batch_rows = 0;  // Action.batch_rows over answered requests
+  double mean_steps = 0;       // Action.steps_used over OK/DEGRADED
+  std::string error;           // set when sessions could not be opened
+
+  uint64_t misses() const { return late + lost + shed + deadline_exceeded + invalid + other; }
+  double miss_fraction() const { return sent ? double(misses()) / double(sent) : 1.0; }
+  double degraded_fraction() const { return sent ? double(degraded) / double(sent) : 0.0; }
+  double p_ms(double q) const { return rtt.QuantileUs(q) / 1000.0; }
+};
+
+LoadgenResult RunLoad(const LoadgenConfig& config);
+
+// What "served" means for a capacity figure.
+struct CapacityCriteria {
+  double p99_ms = 10;               // p99 round trip from the intended send time
+  double max_miss_fraction = 0.001; // < 0.1 % misses
+  double max_degraded_fraction = 1.0;  // 1 = degraded answers count as served
+};
+bool Meets(const LoadgenResult& r, const CapacityCriteria& c);
+
+// Runs RunLoad for each robot count in `counts` (ascending) and returns every point; stops
+// early after `patience` consecutive points that fail `c`. `on_point` sees each as it ends.
+std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& counts,
+                                 const CapacityCriteria& c, int patience,
+                                 void (*on_point)(const LoadgenResult&, void*) = nullptr,
+                                 void* user = nullptr);
+// The largest robot count that meets `c` with every smaller measured count also meeting it
+// (the knee); 0 if none.
+int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c);
+
+// One line of JSON for a point.
+std::string PointJson(const LoadgenResult& r);
+
+}  // namespace morphd::farm

@@ -1,0 +1,243 @@
+// `morphd bench server`: the capacity of the policy server, beside its baselines, in one run.
+//
+// For each sampler (60-step DDPM, 10-step DDIM): the compute roofline (batched sampler
+// actions/s / 50, measured here with the same models:: calls the scheduler makes), the
+// batched server and the same server with batching off (max_batch 1), each driven by the
+// open-loop load generator over real sockets on 127.0.0.1 with an ascending robot count.
+// Capacity = the largest robot count whose p99 round trip (from the intended send time) is
+// <= 10 ms with < 0.1 % misses; "full quality" also demands < 0.1 % degraded replies.
+// The load generator runs in the same process and shares the CPUs with the server.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "models/policy.h"
+#include "proto/logging.h"
+#include "proto/textproto.h"
+#include "server/cli.h"
+#include "server/server.h"
+#include "sim/farm/cli.h"
+#include "sim/farm/loadgen.h"
+
+namespace morphd::farm {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Roofline {
+  double batched_actions_per_s = 0;
+  double single_actions_per_s = 0;
+};
+
+Roofline MeasureRoofline(const models::Policy& policy, const models::SampleOptions& base,
+                         int rows, double seconds) {
+  Roofline r;
+  obs::PolicyInput in;
+  for (int j = 0; j < obs::kHistoryLength; ++j) in.history[j * obs::kStepDim + 2] = -1.f;
+  in.profile = {0.4f, 0.13f, 0.08f, 0.23f, 0.24f, 4.8f, 0.51f, 0.89f, 0.16f};
+  {  // batched: all rows begun together, stepped together until done
+    models::Workspace ws(policy, rows);
+    std::vector<int> ids(rows);
+    for (int i = 0; i < rows; ++i) ids[i] = i;
+    uint64_t actions = 0, seed = 1;
+    const auto t0 = Clock::now();
+    while (std::chrono::duration<double>(Clock::now() - t0).count() < seconds) {
+      for (int i = 0; i < rows; ++i) {
+        auto o = base;
+        o.seed = seed++;
+        models::BeginRow(policy, ws, i, in, o);
+      }
+      while (models::RemainingSteps(ws, 0) > 0) models::StepRows(policy, ws, ids);
+      std::array<float, 12> a;
+      for (int i = 0; i < rows; ++i) models::ReadAction(policy, ws, i, a);
+      actions += rows;
+    }
+    r.batched_actions_per_s = actions / std::chrono::duration<double>(Clock::now() - t0).count();
+  }
+  {  // one row at a time
+    models::Workspace ws(policy, 1);
+    uint64_t actions = 0;
+    std::array<float, 12> a;
+    const auto t0 = Clock::now();
+    while (std::chrono::duration<double>(Clock::now() - t0).count() < seconds) {
+      auto o = base;
+      o.seed = actions + 1;
+      models::Sample(policy, ws, in, o, a);
+      ++actions;
+    }
+    r.single_actions_per_s = actions / std::chrono::duration<double>(Clock::now() - t0).count();
+  }
+  return r;
+}
+
+struct Curve {
+  std::vector<LoadgenResult> points;
+  int capacity = 0;       // full quality
+  int capacity_any = 0;   // degraded answers count as served
+};
+
+void PrintPoint(const LoadgenResult& r, void* label) {
+  std::fprintf(stderr, "  [%s] %3d robots: p50 %6.2f ms  p99 %7.2f ms  miss %6.3f %%  degraded %6.3f %%  batch %.1f\n",
+               static_cast<const char*>(label), r.robots, r.p_ms(0.5),
+               std::min(r.p_ms(0.99), 9999.0), 100 * r.miss_fraction(),
+               100 * r.degraded_fraction(), r.mean_batch_rows);
+}
+
+Curve RunCurve(const proto::ServeConfig& base_config, std::shared_ptr<const models::Policy> policy,
+               int max_batch, const std::vector<int>& ladder, double seconds, const char* label) {
+  proto::ServeConfig cfg = base_config;
+  cfg.mutable_scheduler()->set_max_batch(max_batch);
+  server::Server srv(cfg, std::move(policy));
+  srv.Start();
+  LoadgenConfig lc;
+  lc.tcp_port = srv.tcp_port();
+  lc.credential = cfg.credential();
+  lc.seconds = seconds;
+  CapacityCriteria any;
+  CapacityCriteria full;
+  full.max_degraded_fraction = 0.001;
+  Curve c;
+  // Sweep with the looser criterion so that the curve shows where both knees lie
+  c.points = Sweep(lc, ladder, any, 2, PrintPoint, const_cast<char*>(label));
+  c.capacity = Knee(c.points, full);
+  c.capacity_any = Knee(c.points, any);
+  srv.Shutdown();
+  return c;
+}
+
+std::string CurveJson(const Curve& c) {
+  std::ostringstream os;
+  os << "{\"capacity_robots\": " << c.capacity << ", \"capacity_robots_degraded_allowed\": "
+     << c.capacity_any << ", \"points\": [";
+  for (size_t i = 0; i < c.points.size(); ++i) os << (i ? ", " : "") << PointJson(c.points[i]);
+  os << "]}";
+  return os.str();
+}
+
+int RunServerBench(const std::vector<std::string>& argv) {
+  if (cli::WantsHelp(argv)) {
+    std::printf(
+        "usage: morphd bench server [--json out.json] [--seconds 3] [--max_robots 400]\n"
+        "       [--samplers ddpm,ddim] [--max_batch 64]\n"
+        "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
+        "  < 0.1 %% misses, open-loop load from the intended send time) beside the same server\n"
+        "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
+        "  10-step DDIM. Prints progress to stderr and JSON to stdout.\n");
+    return 0;
+  }
+  std::string json_path, samplers = "ddpm,ddim";
+  double seconds = 3;
+  int max_robots = 400, max_batch = 64;
+  for (size_t i = 0; i < argv.size(); ++i) {
+    auto val = [&](const char* name) -> const std::string* {
+      if (argv[i] == name && i + 1 < argv.size()) return &argv[++i];
+      return nullptr;
+    };
+    try {
+      if (auto v = val("--json")) json_path = *v;
+      else if (auto v = val("--seconds")) seconds = std::stod(*v);
+      else if (auto v = val("--max_robots")) max_robots = std::stoi(*v);
+      else if (auto v = val("--samplers")) samplers = *v;
+      else if (auto v = val("--max_batch")) max_batch = std::stoi(*v);
+      else {
+        std::fprintf(stderr, "morphd bench server: unknown argument '%s'\n", argv[i].c_str());
+        return 2;
+      }
+    } catch (const std::exception&) {
+      std::fprintf(stderr, "morphd bench server: bad value for %s\n", argv[i].c_str());
+      return 2;
+    }
+  }
+  proto::LogConfig quiet;
+  quiet.set_level("warn");
+  log::Setup(quiet);
+  proto::ServeConfig base;
+  base.set_bind_address("127.0.0.1");
+  base.set_tcp_port(0);
+  base.set_udp_port(0);
+  base.set_metrics_port(-1);
+  base.set_credential("bench");
+  base.set_max_sessions(100000);
+  std::string model_path;
+  std::shared_ptr<const models::Policy> policy;
+  try {
+    policy = server::LoadServePolicy(base, &model_path);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd bench server: %s\n", e.what());
+    return 1;
+  }
+  std::vector<int> ladder;
+  for (int n : {2, 4, 6, 8, 10, 12, 15, 18, 21, 25, 30, 35, 40, 45, 50, 55, 60, 65, 70, 80, 90,
+                100, 120, 140, 160, 180, 200, 240, 280, 320, 360, 400, 480, 560, 640})
+    if (n <= max_robots) ladder.push_back(n);
+  std::ostringstream js;
+  js << "{\"bench\": \"server\", \"cpus\": " << std::thread::hardware_concurrency()
+     << ", \"model\": \"" << policy->identity() << "\", \"trained_model\": "
+     << (model_path.empty() ? "false" : "true") << ", \"seconds_per_point\": " << seconds
+     << ", \"criteria\": {\"p99_ms\": 10, \"max_miss_fraction\": 0.001, "
+        "\"full_quality_max_degraded_fraction\": 0.001, \"rate_hz\": 50, "
+        "\"server_deadline_ms\": "
+     << base.scheduler().deadline_ms() << "}";
+  for (const std::string name : {"ddpm", "ddim"}) {
+    if (samplers.find(name) == std::string::npos) continue;
+    proto::ServeConfig cfg = base;
+    cfg.mutable_scheduler()->set_sampler(name);
+    cfg.mutable_scheduler()->set_steps(name == "ddpm" ? 0 : 10);
+    models::SampleOptions opts;
+    try {
+      opts = server::ResolveSampleOptions(cfg.scheduler(), *policy);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "morphd bench server: %s\n", e.what());
+      return 1;
+    }
+    const std::string key = name + std::to_string(opts.steps);
+    std::fprintf(stderr, "%s: measuring the compute roofline (%d rows)...\n", key.c_str(), max_batch);
+    const Roofline roof = MeasureRoofline(*policy, opts, max_batch, 2.0);
+    std::fprintf(stderr, "%s: roofline %.0f actions/s = %.1f robots; one row at a time %.1f robots\n",
+                 key.c_str(), roof.batched_actions_per_s, roof.batched_actions_per_s / 50,
+                 roof.single_actions_per_s / 50);
+    const std::string lb = key + " batched", lu = key + " unbatched";
+    const Curve batched = RunCurve(cfg, policy, max_batch, ladder, seconds, lb.c_str());
+    const Curve unbatched = RunCurve(cfg, policy, 1, ladder, seconds, lu.c_str());
+    const double roof_robots = roof.batched_actions_per_s / 50;
+    auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
+    std::fprintf(stderr,
+                 "%s: capacity %d robots batched (%d with degraded replies allowed), %d unbatched "
+                 "(%.2fx); roofline %.1f (%.0f %%)\n",
+                 key.c_str(), batched.capacity, batched.capacity_any, unbatched.capacity,
+                 ratio(batched.capacity, unbatched.capacity), roof_robots,
+                 100 * ratio(batched.capacity, roof_robots));
+    js << ", \"" << key << "\": {\"roofline_actions_per_s\": " << roof.batched_actions_per_s
+       << ", \"roofline_robots\": " << roof_robots
+       << ", \"single_row_sampler_robots\": " << roof.single_actions_per_s / 50
+       << ", \"max_batch\": " << max_batch << ", \"batched\": " << CurveJson(batched)
+       << ", \"unbatched\": " << CurveJson(unbatched)
+       << ", \"capacity_ratio_batched_to_unbatched\": " << ratio(batched.capacity, unbatched.capacity)
+       << ", \"capacity_fraction_of_roofline\": " << ratio(batched.capacity, roof_robots) << "}";
+  }
+  js << "}\n";
+  std::fputs(js.str().c_str(), stdout);
+  if (!json_path.empty()) {
+    std::ofstream f(json_path);
+    f << js.str();
+    if (!f) {
+      std::fprintf(stderr, "morphd bench server: cannot write %s\n", json_path.c_str());
+      return 1;
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+std::vector<cli::Verb> FarmBenches() {
+  return {{"server", "policy-server capacity vs batching off and the compute roofline",
+           RunServerBench}};
+}
+
+}  // namespace morphd::farm
