@@ -152,7 +152,9 @@ def main():
     ports_file = os.path.join(tmp, "ports.json")
     srv = subprocess.Popen([morphd, "serve", "--bind_address", "127.0.0.1", "--tcp_port", "0",
                             "--udp_port", "0", "--metrics_port", "0", "--credential", "readme",
-                            "--port_file", ports_file, "--model", ""],
+                            "--port_file", ports_file, "--model", "",
+                            # a loaded CI machine must not turn this protocol test into a timing one
+                            "--scheduler.deadline_ms", "1000"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         for _ in range(300):
