@@ -259,7 +259,7 @@ bool ClientSession::RunSession(int index) {
     ++live_.generation;
     ++counters_.sessions;
   }
-  last_answer_s_ = MonotonicSeconds();
+  unanswered_since_s_ = 0;
   active_ = true;
   logger->info("{} session opened with {} (model {}, deadline {} ms, UDP {})",
                log::SessionTag(si.session_id()), where, si.model_identity(), si.deadline_ms(),
@@ -302,7 +302,8 @@ bool ClientSession::RunSession(int index) {
                      proto::NoticeKind_Name(msg.notice().kind()), msg.notice().message());
     }
     if (end) break;
-    const double silent = MonotonicSeconds() - last_answer_s_.load();
+    const double since = unanswered_since_s_.load();
+    const double silent = since > 0 ? MonotonicSeconds() - since : 0;
     if (silent > config_.failover_after_s()) {
       why = fmt::format("no answers for {:.2f} s", silent);
       break;
@@ -356,6 +357,7 @@ std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input
     return std::nullopt;
   }
   count(&SessionCounters::sent);
+  if (unanswered_since_s_.load() == 0) unanswered_since_s_ = MonotonicSeconds();
   uint8_t buf[wire::kMaxDatagram + 1];
   while (true) {
     const double left = deadline_s - MonotonicSeconds();
@@ -385,7 +387,7 @@ std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input
     }
     obs::Action a;
     for (int j = 0; j < obs::kActionDim; ++j) a[j] = action_.joint_targets(j);
-    last_answer_s_ = MonotonicSeconds();
+    unanswered_since_s_ = 0;
     count(&SessionCounters::answered);
     return a;
   }

@@ -2,7 +2,7 @@
 // protocol"): a control thread keeps a TCP session with the first reachable server of the
 // list (Hello -> SessionInfo, heartbeats, notices), reconnects with doubling back-off, and
 // fails over to the next server when the current one refuses, closes, or stops answering for
-// SessionConfig.failover_after_s; each new session starts its sequence numbers afresh. The
+// SessionConfig.failover_after_s of observations; each new session starts its sequence numbers afresh. The
 // data plane (one UDP datagram each way per tick, HMAC as the server does) is driven by the
 // caller's control loop through Exchange().
 //
@@ -76,7 +76,9 @@ class ClientSession {
   std::atomic<bool> running_{false};
   std::atomic<bool> active_{false};
   std::atomic<int> server_index_{-1};
-  std::atomic<double> last_answer_s_{0};
+  // Monotonic time of the oldest observation still without a usable answer (0 = none):
+  // silence only counts while the robot is asking.
+  std::atomic<double> unanswered_since_s_{0};
   mutable std::mutex mu_;
   Live live_;                  // guarded by mu_
   SessionCounters counters_;   // guarded by mu_

@@ -32,6 +32,13 @@ struct SimRobot::Impl {
   // per joint (that joint keeps its last target and gains).
   void Apply(const std::array<float, kNumJoints>& q, const std::array<float, kNumJoints>& p,
              const std::array<float, kNumJoints>& d) {
+    // A link that has nothing to command yet sends zero gains (the SDK way to read the state);
+    // until a command with any gain arrives, the robot stays held by its own controller.
+    if (!commanded) {
+      bool any = false;
+      for (int j = 0; j < kNumJoints; ++j) any = any || p[j] > 0 || d[j] > 0;
+      if (!any) return;
+    }
     for (int j = 0; j < kNumJoints; ++j) {
       if (!std::isfinite(q[j]) || std::abs(q[j]) > 1e3 || !std::isfinite(p[j]) || p[j] < 0 ||
           !std::isfinite(d[j]) || d[j] < 0)
@@ -171,10 +178,12 @@ void SimRobot::Run() {
         if (++stats_.bad_packets <= 5) logger->warn("dropped command packet: {}", err);
         continue;
       }
-      if (stats_.commands++ == 0) {
+      if (m.commanded && !stats_.engaged) {
+        stats_.engaged = true;
         stats_.start_x = r.base_pos_world.x();
-        logger->info("first command received at t={:.2f}s", r.time);
+        logger->info("first command with gains received at t={:.2f}s", r.time);
       }
+      ++stats_.commands;
       m.socket.SendTo(from, m.out);
     }
     // One 20 ms control step with the held targets and gains.

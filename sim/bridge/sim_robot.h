@@ -7,7 +7,9 @@
 // Each command sets the absolute joint targets and PD gains (kp, kd per joint) that the world's
 // PD holds from the next 20 ms control step on (World::StepAbsolute, World::SetPdGains); the
 // state answered is the latest step's. Until the first command the robot holds its default
-// posture with the description's gains (as if its own controller had stood it up).
+// posture with the description's gains (as if its own controller had stood it up); commands
+// whose gains are all zero (a link probing for the state) are answered but not applied until
+// then.
 // Not thread-safe apart from stats() and RequestStop(); Run() on one thread.
 #pragma once
 
@@ -40,6 +42,7 @@ struct SimRobotStats {
   double x = 0, y = 0;              // m, trunk position in the world now
   double start_x = 0;               // m, trunk x at the first command
   double vx_body = 0;               // m/s, forward velocity now (ground truth)
+  bool engaged = false;             // a command with non-zero gains has arrived
   bool fallen = false;              // ever fallen this run
   std::string fall_reason;
   uint64_t commands = 0, bad_packets = 0, steps = 0;

@@ -25,3 +25,9 @@ add_test(NAME clients.daemon_names_a_bad_flag COMMAND morphd-robot --check --saf
 set_tests_properties(clients.daemon_names_a_bad_flag PROPERTIES
   PASS_REGULAR_EXPRESSION "ramp_s must be > 0")
 endif()
+
+# The fake server as a process (deploy/sim_demo.sh SERVER=fake): a stand-in policy for demos.
+morphd_executable(morphd-fake-server
+  SOURCES fake_server_main.cc
+  DEPS morphd::robot_client)
+target_include_directories(morphd-fake-server PRIVATE ${PROJECT_SOURCE_DIR})

@@ -64,6 +64,11 @@ class FakeServer {
     ::close(listen_fd_);
   }
 
+  // Fixed ports (before the first Start); 0 = any.
+  void set_ports(uint16_t tcp, uint16_t udp) {
+    tcp_port_ = tcp;
+    udp_port_ = udp;
+  }
   void set_mode(Mode m) { mode_ = m; }
   void set_delay_s(double s) { delay_s_ = s; }
   void set_credential(const std::string& c) { credential_ = c; }
