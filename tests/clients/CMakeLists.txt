@@ -31,3 +31,10 @@ morphd_executable(morphd-fake-server
   SOURCES fake_server_main.cc
   DEPS morphd::robot_client)
 target_include_directories(morphd-fake-server PRIVATE ${PROJECT_SOURCE_DIR})
+
+# The session against the real `morphd serve` binary (spawned on ephemeral ports).
+morphd_test(clients_real_server_test
+  SOURCES real_server_test.cc
+  DEPS morphd::robot_client GTest::gtest_main)
+target_compile_definitions(clients_real_server_test PRIVATE MORPHD_BIN="$<TARGET_FILE:morphd>")
+add_dependencies(clients_real_server_test morphd)
