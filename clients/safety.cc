@@ -91,7 +91,7 @@ bool SafetyController::Accept(const obs::Action& a) {
 }
 
 void SafetyController::Enter(SafetyState s, double now_s, const char* why) {
-  const SafetyState old = state_;
+  const SafetyState old = state_.load();
   state_ = s;
   state_since_ = now_s;
   from_ = prev_;
@@ -118,7 +118,7 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
     state_ = SafetyState::kStandUp;
     state_since_ = now_s;
     from_ = prev_;
-    ++counters_.entered[static_cast<int>(state_)];
+    ++counters_.entered[static_cast<int>(state_.load())];
     log_->info("start at t={:.3f}s: stand_up, moving to the default posture", now_s);
   }
 
@@ -144,7 +144,7 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
       Enter(SafetyState::kStopped, now_s, why.c_str());
     }
   }
-  switch (state_) {
+  switch (state_.load()) {
     case SafetyState::kStandUp:
       if (t + kEps >= config_.stand_up_s() && AtDefault())
         Enter(got ? SafetyState::kBlendBack : SafetyState::kHold, now_s,
@@ -189,7 +189,7 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
     for (int j = 0; j < kNumJoints; ++j) r[j] = a[j] + w * (b[j] - a[j]);
     return r;
   };
-  switch (state_) {
+  switch (state_.load()) {
     case SafetyState::kStandUp:
       target = lerp(from_, default_, Frac(ts, config_.stand_up_s()));
       stiffness_ = 1;
@@ -259,7 +259,7 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
   }
   cmd_.damping = damping;
   prev_ = cmd_.q;
-  ++counters_.ticks_in[static_cast<int>(state_)];
+  ++counters_.ticks_in[static_cast<int>(state_.load())];
   return cmd_;
 }
 

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -82,7 +83,8 @@ class SafetyController {
   // applied (targets minus default posture), which the observation history records.
   const JointCommand& Step(double now_s, const SafetyInput& in, const obs::Action* answer);
 
-  SafetyState state() const { return state_; }
+  // May be read from another thread (monitoring); everything else belongs to the Step thread.
+  SafetyState state() const { return state_.load(std::memory_order_relaxed); }
   const SafetyCounters& counters() const { return counters_; }
   const obs::Action& applied_action() const { return applied_; }
   const JointCommand& command() const { return cmd_; }
@@ -97,7 +99,7 @@ class SafetyController {
   proto::SafetyConfig config_;
   JointArray default_{}, crouch_{}, lower_{}, upper_{};  // rad
   JointArray kp_{}, kd_{}, damping_kd_{};               // gains in use
-  SafetyState state_ = SafetyState::kStandUp;
+  std::atomic<SafetyState> state_{SafetyState::kStandUp};
   double state_since_ = 0;       // s, when the state was entered
   double last_answer_ = -1e300;  // s, time of the last accepted answer
   bool started_ = false;

@@ -103,9 +103,10 @@ TEST_F(RobotDaemonTest, ExcessiveTiltStopsTheRobot) {
   robot.set_roll(1.2f);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_EQ(daemon.safety().state(), SafetyState::kStopped);
-  EXPECT_EQ(daemon.safety().command().kp[0], 0.0);
   daemon.RequestStop();
   run.join();
+  EXPECT_EQ(daemon.safety().command().kp[0], 0.0);  // latched damping
+  EXPECT_TRUE(daemon.safety().command().damping);
 }
 
 TEST_F(RobotDaemonTest, NoRobotIsReportedNotHung) {

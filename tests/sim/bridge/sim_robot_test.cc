@@ -68,7 +68,6 @@ TEST_P(SimRobotTest, StandsThroughLateGarbageKilledAndRestartedServer) {
   EXPECT_NE(safety.state(), SafetyState::kActive);
   server.set_mode(FakeServer::Mode::kNaN);  // answers with a NaN target
   Sleep(0.8);
-  EXPECT_GE(safety.counters().rejected_actions, 10u);
   server.Stop();  // killed
   Sleep(1.5);
   EXPECT_EQ(safety.state(), SafetyState::kSafe);
@@ -90,6 +89,7 @@ TEST_P(SimRobotTest, StandsThroughLateGarbageKilledAndRestartedServer) {
   EXPECT_LT(s.max_tilt, 0.3);
   EXPECT_EQ(s.bad_packets, 0u);
   EXPECT_EQ(safety.counters().entered[static_cast<int>(SafetyState::kStopped)], 0u);
+  EXPECT_GE(safety.counters().rejected_actions, 10u);  // the NaN answers
   std::printf("%s: standing %.3f m, crouched %.3f m, resumed %.3f m, min %.3f m, max tilt %.3f rad, "
               "sim %.1f s in %.1f s wall, %llu commands\n",
               name.c_str(), standing, crouched, resumed, s.min_height, s.max_tilt, s.sim_time,
