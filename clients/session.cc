@@ -243,7 +243,7 @@ bool ClientSession::RunSession(int index) {
     close_fd();
     return false;
   }
-  const auto& si = msg.session();
+  const proto::SessionInfo si = msg.session();  // a copy: msg is reused for later frames
   if (si.session_key().size() != wire::kKeySize || si.session_id() == 0 || si.udp_port() == 0 ||
       si.udp_port() > 65535) {
     logger->warn("no session with {}: SessionInfo without a valid key, id or UDP port", where);
