@@ -200,11 +200,19 @@ TEST_F(ServerTest, DdimServesItsStepsAndMatchesTheSampler) {
 }
 
 TEST_F(ServerTest, TightDeadlinesDegradeToFewerStepsAndSaySo) {
-  auto cfg = TestConfig();
-  cfg.mutable_scheduler()->set_deadline_ms(1.0);  // far less than 60 steps of 8 rows take
-  StartServer(cfg);
+  StartServer(TestConfig());
+  // Each robot asks for a deadline that fits about 15 of the 60 steps at 8 rows, measured on
+  // this machine (so the test holds on a fast CI box and under the thread sanitizer alike).
+  const double deadline_ms = 15 * server_->scheduler().PredictIterationUs(8) / 1000.0;
   std::vector<std::unique_ptr<TestClient>> clients;
-  for (int i = 0; i < 8; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  for (int i = 0; i < 8; ++i) {
+    clients.push_back(std::make_unique<TestClient>(server_->tcp_port()));
+    auto h = MakeHello(testing::Go1Profile(), kCred);
+    h.set_requested_deadline_ms(deadline_ms);
+    auto r = clients.back()->Handshake(h);
+    ASSERT_TRUE(r.has_session());
+    EXPECT_DOUBLE_EQ(r.session().deadline_ms(), deadline_ms);  // granted: less than the server's
+  }
   int degraded = 0, answered = 0;
   for (uint64_t seq = 1; seq <= 5; ++seq) {
     for (size_t i = 0; i < clients.size(); ++i)
