@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "proto/logging.h"
 #include "proto/textproto.h"
@@ -197,6 +198,13 @@ void Scheduler::Calibrate() {
     }
   }
   begin_us_ = begin_best;
+  std::string table;
+  for (size_t si = 0; si < sizes.size(); ++si) {
+    char cell[32];
+    std::snprintf(cell, sizeof cell, " %d:%.0f", sizes[si], measured[si]);
+    table.append(cell);
+  }
+  log::Get("scheduler")->debug("StepRows us by rows:{}", table);
   scale_.store(1.0);
   log::Get("scheduler")
       ->info("calibrated {}: BeginRow {:.0f} us, StepRows {:.0f} us at 1 row, {:.0f} us at {} rows",

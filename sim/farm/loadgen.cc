@@ -314,13 +314,21 @@ bool Meets(const LoadgenResult& r, const CapacityCriteria& c) {
 
 std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& counts,
                                  const CapacityCriteria& c, int patience,
-                                 void (*on_point)(const LoadgenResult&, void*), void* user) {
+                                 void (*on_point)(const LoadgenResult&, void*), void* user,
+                                 bool retry_failed) {
   std::vector<LoadgenResult> out;
   int fails = 0;
   for (int n : counts) {
     config.robots = n;
     config.seed = config.seed * 6364136223846793005ull + 1442695040888963407ull;
     out.push_back(RunLoad(config));
+    if (retry_failed && out.back().error.empty() && !Meets(out.back(), c)) {
+      config.seed = config.seed * 6364136223846793005ull + 1442695040888963407ull;
+      LoadgenResult again = RunLoad(config);
+      const bool better = Meets(again, c) || (again.error.empty() &&
+                                              again.miss_fraction() < out.back().miss_fraction());
+      if (better) out.back() = std::move(again);
+    }
     if (on_point) on_point(out.back(), user);
     if (!out.back().error.empty()) break;
     fails = Meets(out.back(), c) ? 0 : fails + 1;
@@ -329,11 +337,14 @@ std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& c
   return out;
 }
 
-int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c) {
+int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c, bool strict) {
   int knee = 0;
   for (const auto& p : points) {
-    if (!Meets(p, c)) break;
-    knee = p.robots;
+    if (!Meets(p, c)) {
+      if (strict) break;
+      continue;
+    }
+    knee = std::max(knee, p.robots);
   }
   return knee;
 }

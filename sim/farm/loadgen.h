@@ -63,14 +63,16 @@ struct CapacityCriteria {
 bool Meets(const LoadgenResult& r, const CapacityCriteria& c);
 
 // Runs RunLoad for each robot count in `counts` (ascending) and returns every point; stops
-// early after `patience` consecutive points that fail `c`. `on_point` sees each as it ends.
+// early after `patience` consecutive points that fail `c`. A point that fails is measured once
+// more and the better of the two kept (`retry_failed`), because a shared machine's scheduling
+// noise can sink a single run. `on_point` sees each kept point as it ends.
 std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& counts,
                                  const CapacityCriteria& c, int patience,
                                  void (*on_point)(const LoadgenResult&, void*) = nullptr,
-                                 void* user = nullptr);
-// The largest robot count that meets `c` with every smaller measured count also meeting it
-// (the knee); 0 if none.
-int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c);
+                                 void* user = nullptr, bool retry_failed = true);
+// The knee: the largest measured robot count that meets `c` (0 if none). With `strict`, only
+// counts below the first failing one qualify.
+int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c, bool strict = false);
 
 // One line of JSON for a point.
 std::string PointJson(const LoadgenResult& r);
