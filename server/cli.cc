@@ -63,11 +63,14 @@ int RunServe(const std::vector<std::string>& argv) {
   proto::ServeConfig config;
   if (cli::WantsHelp(argv)) {
     std::printf(
-        "usage: morphd serve [--config server.txtpb] [--port_file ports.json] [--field=value ...]\n"
+        "usage: morphd serve [--config server.txtpb] [--port_file ports.json] [--check]\n"
+        "                    [--field=value ...]\n"
         "  Serves the policy to robots: control plane on TCP, data plane on UDP, Prometheus\n"
         "  metrics over HTTP (proto/README.md describes the protocol). SIGHUP reloads the model\n"
         "  file without dropping sessions; SIGINT / SIGTERM shut down gracefully.\n"
-        "  --port_file writes {\"tcp\":..,\"udp\":..,\"metrics\":..} once listening.\n\n"
+        "  --port_file writes {\"tcp\":..,\"udp\":..,\"metrics\":..} once listening.\n"
+        "  --check validates the config and the model, prints the effective config, exits.\n"
+        "  Example config: server/configs/default.txtpb.\n\n"
         "flags (proto/server.proto ServeConfig):\n%s",
         DescribeFlags(config).c_str());
     return 0;
@@ -75,9 +78,16 @@ int RunServe(const std::vector<std::string>& argv) {
   auto logger = log::Get("server");
   std::vector<std::string> args = argv;
   std::string port_file;
+  bool check = false;
   try {
     const std::string config_path = TakeFlag(&args, "config");
     port_file = TakeFlag(&args, "port_file");
+    for (auto it = args.begin(); it != args.end(); ++it)
+      if (*it == "--check") {
+        check = true;
+        args.erase(it);
+        break;
+      }
     if (!config_path.empty()) LoadTextProtoFile(config_path, &config);
     const auto rest = ApplyFlagOverrides(&config, args);
     if (!rest.empty()) throw ConfigError("unexpected argument '" + rest.front() + "'");
@@ -85,6 +95,20 @@ int RunServe(const std::vector<std::string>& argv) {
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "morphd serve: %s\n", e.what());
     return 2;
+  }
+  if (check) {  // validate config + model, print the effective config, serve nothing
+    try {
+      std::string path;
+      auto policy = LoadServePolicy(config, &path);
+      const auto o = ResolveSampleOptions(config.scheduler(), *policy);
+      std::printf("%s# model %s, %s %d steps\nconfig ok\n", ToTextProto(config).c_str(),
+                  policy->identity().c_str(), o.kind == models::SamplerKind::kDdpm ? "ddpm" : "ddim",
+                  o.steps);
+      return 0;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "morphd serve: %s\n", e.what());
+      return 1;
+    }
   }
   // Signals go to this thread only (sigwait below); block them before any thread starts.
   sigset_t signals;

@@ -215,6 +215,8 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
       r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
       answered.fetch_add(1, std::memory_order_relaxed);
       const int64_t lat = now_ns - intended;
+      if (a.status() == proto::ACTION_OK || a.status() == proto::ACTION_DEGRADED)
+        res.server.Record(uint64_t{a.queue_us()} + a.compute_us());
       if (a.batch_rows() > 0) {
         batch_sum += a.batch_rows();
         ++batch_n;
@@ -350,7 +352,7 @@ int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c, bo
 }
 
 std::string PointJson(const LoadgenResult& r) {
-  char b[1024];
+  char b[1536];
   auto ms = [&](double q) {
     const double v = r.p_ms(q);
     return v >= LatencyHistogram::kMissingUs / 1000.0 ? -1.0 : v;  // -1: among the misses
@@ -360,14 +362,16 @@ std::string PointJson(const LoadgenResult& r) {
                 "\"p99_ms\": %.3f, \"p999_ms\": %.3f, \"max_ms\": %.3f, \"miss_fraction\": %.5f, "
                 "\"degraded_fraction\": %.5f, \"ok\": %llu, \"degraded\": %llu, \"late\": %llu, "
                 "\"lost\": %llu, \"shed\": %llu, \"deadline_exceeded\": %llu, "
-                "\"mean_batch_rows\": %.2f, \"mean_steps\": %.2f, \"send_lag_p99_us\": %.0f%s%s%s}",
+                "\"mean_batch_rows\": %.2f, \"mean_steps\": %.2f, \"send_lag_p99_us\": %.0f, "
+                "\"server_p99_ms\": %.3f%s%s%s}",
                 r.robots, static_cast<unsigned long long>(r.sent), ms(0.5), ms(0.9), ms(0.99),
                 ms(0.999), r.rtt.max_us() / 1000.0, r.miss_fraction(), r.degraded_fraction(),
                 static_cast<unsigned long long>(r.ok), static_cast<unsigned long long>(r.degraded),
                 static_cast<unsigned long long>(r.late), static_cast<unsigned long long>(r.lost),
                 static_cast<unsigned long long>(r.shed),
                 static_cast<unsigned long long>(r.deadline_exceeded), r.mean_batch_rows,
-                r.mean_steps, r.send_lag_p99_us, r.error.empty() ? "" : ", \"error\": \"",
+                r.mean_steps, r.send_lag_p99_us, r.server.QuantileUs(0.99) / 1000.0,
+                r.error.empty() ? "" : ", \"error\": \"",
                 r.error.c_str(), r.error.empty() ? "" : "\"");
   return b;
 }

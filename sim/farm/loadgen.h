@@ -41,6 +41,7 @@ struct LoadgenResult {
   uint64_t lost = 0;        // no reply at all
   uint64_t late = 0;        // OK/DEGRADED but after usable_ms
   LatencyHistogram rtt;     // us from the intended send time; misses rank last
+  LatencyHistogram server;  // us, receipt -> reply on the server (queue_us + compute_us)
   double send_lag_p99_us = 0;  // how late the generator itself sent (its own health)
   double mean_batch_rows = 0;  // Action.batch_rows over answered requests
   double mean_steps = 0;       // Action.steps_used over OK/DEGRADED

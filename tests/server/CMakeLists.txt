@@ -17,3 +17,17 @@ if(Python3_Interpreter_FOUND)
 else()
   message(STATUS "python3 not found: tests/server/readme_client.py will not run")
 endif()
+
+# Config files and flags of `morphd serve`: the shipped example parses; errors name the field.
+add_test(NAME server.config_example_checks
+         COMMAND morphd serve --config ${PROJECT_SOURCE_DIR}/server/configs/default.txtpb --check)
+set_tests_properties(server.config_example_checks PROPERTIES PASS_REGULAR_EXPRESSION "config ok")
+add_test(NAME server.config_unknown_field
+         COMMAND morphd serve --config ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_field.txtpb --check)
+set_tests_properties(server.config_unknown_field PROPERTIES
+                     PASS_REGULAR_EXPRESSION "bad_field.txtpb:2.*max_batc")
+add_test(NAME server.config_bad_values
+         COMMAND morphd serve --scheduler.sampler ddpm --scheduler.steps 10 --check)
+set_tests_properties(server.config_bad_values PROPERTIES PASS_REGULAR_EXPRESSION "scheduler.steps: ddpm takes")
+add_test(NAME server.flag_unknown COMMAND morphd serve --scheduler.max_batc 3)
+set_tests_properties(server.flag_unknown PROPERTIES PASS_REGULAR_EXPRESSION "unknown flag --scheduler.max_batc")
