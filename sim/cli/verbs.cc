@@ -11,6 +11,7 @@
 #include "proto/version.h"
 #include "server/cli.h"
 #include "sim/farm/cli.h"
+#include "sim/world/cli.h"
 
 namespace morphd::cli {
 namespace {
@@ -52,6 +53,7 @@ int RunDemo(const std::vector<std::string>& args) {
 std::vector<Verb> AllBenches() {
   std::vector<Verb> benches;
   for (auto& b : farm::FarmBenches()) benches.push_back(std::move(b));
+  for (auto& b : sim::SimBenches()) benches.push_back(std::move(b));
   return benches;
 }
 
@@ -77,6 +79,7 @@ std::vector<Verb> AllVerbs() {
   // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
   for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
   for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
   verbs.push_back({"version", "print the version, source revision and library versions", RunVersion});

@@ -1,0 +1,149 @@
+// `morphd sim` and `morphd bench sim`.
+#include "sim/world/cli.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "proto/sim.pb.h"
+#include "proto/textproto.h"
+#include "sim/world/motions.h"
+#include "sim/world/world.h"
+
+namespace morphd::sim {
+namespace {
+
+struct RunSummary {
+  double seconds = 0, wall = 0;
+  double height_min = 1e9, height_max = -1e9, tilt_max = 0;
+  Eigen::Vector3d start = Eigen::Vector3d::Zero(), end = Eigen::Vector3d::Zero();
+  bool fallen = false;
+  std::string fall_reason;
+  double fall_time = -1;
+  double max_q_violation = 0;  // rad beyond the joint limits, worst
+};
+
+int RunSim(const std::vector<std::string>& args) {
+  proto::SimRunConfig cfg;
+  if (cli::WantsHelp(args)) {
+    std::printf("usage: morphd sim [flags]\n  Simulates one robot standing or trotting "
+                "open-loop and prints what happened.\n\nflags:\n%s",
+                DescribeFlags(cfg).c_str());
+    return 0;
+  }
+  try {
+    const auto rest = ApplyFlagOverrides(&cfg, args);
+    if (!rest.empty()) {
+      std::fprintf(stderr, "morphd sim: unexpected argument '%s'\n", rest[0].c_str());
+      return 2;
+    }
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd sim: %s\n", e.what());
+    return 2;
+  }
+  try {
+    EpisodeConfig ep;
+    ep.robot = LoadRobot(cfg.robot());
+    ep.slope_deg = cfg.slope();
+    ep.seed = cfg.seed();
+    ep.randomize = cfg.randomize();
+    ep.options.physics_dt = cfg.physics_dt();
+    ep.options.drop_height = cfg.drop_height();
+    const auto motion = MotionFromName(cfg.motion());
+    if (!motion) {
+      std::fprintf(stderr, "morphd sim: --motion must be stand or trot, not '%s'\n",
+                   cfg.motion().c_str());
+      return 2;
+    }
+    World world(ep);
+    if (cfg.push() > 0) {
+      // A single push is expressed through the randomisation fields (fixed values).
+      ep.fixed.push_magnitude = cfg.push();
+      ep.fixed.push_duration = 0.2;
+      ep.fixed.push_interval = 1.0;
+      ep.randomize = false;
+      world.Reset(ep);
+    }
+    RunSummary sum;
+    sum.start = world.reading().base_pos_world;
+    const int ticks = static_cast<int>(std::lround(cfg.seconds() / world.control_dt()));
+    const JointArray lo = JointLower(ep.robot), hi = JointUpper(ep.robot);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < ticks; ++k) {
+      const auto& r = world.StepAbsolute(MotionTargets(*motion, world, k * world.control_dt()));
+      if (cfg.trace()) {
+        std::printf("t %.2f x %.4f z %.4f h %.4f rpy %.3f %.3f %.3f |", r.time, r.base_pos_world.x(),
+                    r.base_pos_world.z(), r.base_height, r.rpy.x(), r.rpy.y(), r.rpy.z());
+        for (int leg = 0; leg < 4; ++leg)
+          std::printf(" %s%d f(%.1f %.1f %.1f) px %.4f", std::string(kLegNames[leg]).c_str(),
+                      r.foot_contact[leg] ? 1 : 0, r.foot_force_world[leg].x(),
+                      r.foot_force_world[leg].y(), r.foot_force_world[leg].z(),
+                      r.foot_pos_world[leg].x());
+        std::printf(" | dq");
+        for (int j = 0; j < kNumJoints; ++j) std::printf(" %.3f", r.step.joint_pos_rel[j]);
+        std::printf(" | tau");
+        for (int j = 0; j < kNumJoints; ++j) std::printf(" %.1f", r.tau[j]);
+        std::printf("\n");
+      }
+      sum.height_min = std::min(sum.height_min, r.base_height);
+      sum.height_max = std::max(sum.height_max, r.base_height);
+      const double tilt = std::acos(std::clamp(
+          world.TerrainNormal().dot(r.base_quat.toRotationMatrix().col(2)), -1.0, 1.0));
+      sum.tilt_max = std::max(sum.tilt_max, tilt);
+      for (int j = 0; j < kNumJoints; ++j)
+        sum.max_q_violation = std::max({sum.max_q_violation, r.q[j] - hi[j], lo[j] - r.q[j]});
+      if (r.fallen && !sum.fallen) {
+        sum.fallen = true;
+        sum.fall_reason = r.fall_reason;
+        sum.fall_time = r.time;
+      }
+    }
+    sum.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    sum.seconds = world.reading().time;
+    sum.end = world.reading().base_pos_world;
+    const auto& dr = world.randomization();
+    std::ostringstream js;
+    js << "{\"robot\": \"" << cfg.robot() << "\", \"slope_deg\": " << cfg.slope()
+       << ", \"motion\": \"" << cfg.motion() << "\", \"seed\": " << cfg.seed()
+       << ", \"sim_seconds\": " << sum.seconds << ", \"wall_seconds\": " << sum.wall
+       << ", \"real_time_factor\": " << sum.seconds / sum.wall
+       << ", \"height_min\": " << sum.height_min << ", \"height_max\": " << sum.height_max
+       << ", \"tilt_max_rad\": " << sum.tilt_max
+       << ", \"displacement_m\": [" << (sum.end - sum.start).x() << ", "
+       << (sum.end - sum.start).y() << ", " << (sum.end - sum.start).z() << "]"
+       << ", \"max_joint_limit_violation_rad\": " << sum.max_q_violation
+       << ", \"fallen\": " << (sum.fallen ? "true" : "false") << ", \"fall_reason\": \""
+       << sum.fall_reason << "\", \"fall_time\": " << sum.fall_time
+       << ", \"randomization\": {\"ground_friction\": " << dr.ground_friction
+       << ", \"joint_friction\": " << dr.joint_friction << ", \"restitution\": " << dr.restitution
+       << ", \"added_base_mass\": " << dr.added_base_mass << ", \"com_offset\": ["
+       << dr.com_offset.x() << ", " << dr.com_offset.y() << ", " << dr.com_offset.z()
+       << "], \"push_magnitude\": " << dr.push_magnitude << ", \"push_duration\": "
+       << dr.push_duration << ", \"push_interval\": " << dr.push_interval << "}}";
+    std::printf("%s\n", js.str().c_str());
+    if (!cfg.json().empty()) {
+      std::ofstream(cfg.json()) << js.str() << "\n";
+    }
+    if (!cfg.render().empty()) {
+      std::fprintf(stderr, "morphd sim: --render is not built yet\n");
+      return 1;
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd sim: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace
+
+std::vector<cli::Verb> SimVerbs() {
+  return {{"sim", "simulate a robot standing or trotting (--render out.png draws it)", RunSim}};
+}
+
+std::vector<cli::Verb> SimBenches() { return {}; }
+
+}  // namespace morphd::sim

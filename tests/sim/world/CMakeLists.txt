@@ -1,0 +1,3 @@
+morphd_test(sim_world_test
+  SOURCES world_test.cc
+  DEPS morphd::sim_world GTest::gtest_main)
