@@ -12,6 +12,7 @@ endforeach()
 # The `morphd` CLI lives here because it is the one binary that may see every module.
 get_property(_cli_libs GLOBAL PROPERTY MORPHD_CLI_LIBS)
 morphd_executable(morphd
-  SOURCES cli/main.cc cli/verbs.cc
+  SOURCES cli/main.cc cli/verbs.cc cli/demo.cc
   DEPS morphd::proto Eigen3::Eigen ${_cli_libs}
+       morphd::server morphd::farm_loadgen morphd::sim_world morphd::eval morphd::experts
 )

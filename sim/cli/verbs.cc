@@ -9,6 +9,7 @@
 
 #include "proto/observation.h"
 #include "proto/version.h"
+#include "sim/cli/demo.h"
 #include "server/cli.h"
 #include "sim/farm/cli.h"
 #include "sim/world/cli.h"
@@ -29,22 +30,6 @@ int RunVersion(const std::vector<std::string>& args) {
               google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION).c_str(),
               EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION, SPDLOG_VER_MAJOR,
               SPDLOG_VER_MINOR, SPDLOG_VER_PATCH);
-  return 0;
-}
-
-// The end-to-end demo. It runs the most complete path that exists in the tree and says plainly
-// what it ran; each stage joins it as its module lands.
-int RunDemo(const std::vector<std::string>& args) {
-  if (WantsHelp(args)) {
-    std::printf("usage: morphd demo\n  Runs the most complete end-to-end path that exists and "
-                "says what it ran.\n");
-    return 0;
-  }
-  std::printf("morphd demo: stages available in this build\n");
-  std::printf("  [ran]     observation layout v%d: %d-step history x %d values, %d actions\n",
-              obs::kLayoutVersion, obs::kHistoryLength, obs::kStepDim, obs::kActionDim);
-  std::printf("  [missing] policy (models/), simulator (sim/), server (server/), clients "
-              "(clients/): not built yet, so nothing walks in this demo\n");
   return 0;
 }
 

@@ -1,0 +1,154 @@
+#include "sim/cli/demo.h"
+
+#include <cmath>
+#include <cstdio>
+#include <exception>
+
+#include "proto/cli.h"
+#include "proto/gait.h"
+#include "proto/logging.h"
+#include "proto/server.pb.h"
+#include "proto/textproto.h"
+#include "server/cli.h"
+#include "server/server.h"
+#include "sim/eval/runner.h"
+#include "sim/experts/expert_controller.h"
+#include "sim/farm/loadgen.h"
+#include "sim/world/world.h"
+
+namespace morphd::cli {
+namespace {
+
+struct DemoFlags {
+  double walk_seconds = 8;   // per robot, expert trot at vx = 0.5 m/s
+  int serve_robots = 6;      // virtual robots against the in-process server
+  double serve_seconds = 3;  // measured seconds of 50 Hz load
+};
+
+// Stage 1: each robot walks a trot at 0.5 m/s under the expert controller in the Simbody world.
+bool WalkStage(const DemoFlags& f) {
+  std::printf("\n[1/2] simulator + expert controller: each robot trots at vx = 0.5 m/s on flat "
+              "ground for %.0f s (lockstep Simbody world, sim/world + sim/experts)\n",
+              f.walk_seconds);
+  std::printf("  %-7s %-9s %-9s %-10s %-11s %s\n", "robot", "survived", "mean vx", "gait match",
+              "real time x", "fall");
+  bool all_ok = true;
+  for (const std::string& name : sim::RobotNames()) {
+    eval::EpisodeSpec spec;
+    spec.world.robot = sim::LoadRobot(name);
+    spec.world.slope_deg = 0;
+    spec.world.seed = 1;
+    spec.duration_s = f.walk_seconds;
+    eval::CommandSegment seg;
+    seg.command.velocity = {0.5f, 0.f, 0.f};
+    seg.command.gait = Gait::kTrot;
+    seg.command.theta = GaitTheta(Gait::kTrot);
+    spec.commands.push_back(seg);
+    spec.keep_ticks = false;
+    sim::World world(spec.world);
+    experts::ExpertController expert;
+    seg.gait_frequency = expert.Frequency(Gait::kTrot);
+    spec.commands[0].gait_frequency = seg.gait_frequency;
+    const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
+    const auto& m = r.metrics;
+    std::printf("  %-7s %-9s %-9.3f %-10.2f %-11.1f %s\n", name.c_str(),
+                m.survived ? "yes" : "NO", m.mean_velocity[0], m.gait_match,
+                r.wall_s > 0 ? m.duration / r.wall_s : 0.0,
+                r.fall_reason.empty() ? "-" : r.fall_reason.c_str());
+    all_ok = all_ok && m.survived;
+  }
+  return all_ok;
+}
+
+// Stage 2: the policy server batches the denoising of many robots; virtual robots speak the
+// real wire protocol to it on 127.0.0.1 (open loop, 50 Hz each).
+bool ServeStage(const DemoFlags& f) {
+  proto::ServeConfig config;
+  config.set_bind_address("127.0.0.1");
+  config.set_tcp_port(0);
+  config.set_udp_port(0);
+  config.set_metrics_port(-1);
+  std::string model_path;
+  auto policy = server::LoadServePolicy(config, &model_path);
+  std::printf("\n[2/2] policy server + %d virtual robots at 50 Hz for %.0f s on 127.0.0.1 "
+              "(server/ + sim/farm loadgen, real UDP/TCP wire protocol)\n",
+              f.serve_robots, f.serve_seconds);
+  std::printf("  model: %s (%s)\n", policy->identity().c_str(),
+              model_path.empty() ? "UNTRAINED random weights: no trained policy is shipped yet"
+                                 : model_path.c_str());
+  server::Server server(config, policy);
+  server.Start();
+  farm::LoadgenConfig lg;
+  lg.tcp_port = server.tcp_port();
+  lg.robots = f.serve_robots;
+  lg.seconds = f.serve_seconds;
+  lg.usable_ms = 20;
+  const farm::LoadgenResult r = farm::RunLoad(lg);
+  server.Shutdown();
+  if (!r.error.empty()) {
+    std::printf("  FAILED: %s\n", r.error.c_str());
+    return false;
+  }
+  std::printf("  requests %llu: ok %llu, degraded (fewer DDIM steps) %llu, missed %llu\n",
+              static_cast<unsigned long long>(r.sent), static_cast<unsigned long long>(r.ok),
+              static_cast<unsigned long long>(r.degraded),
+              static_cast<unsigned long long>(r.misses()));
+  std::printf("  round trip from intended send: p50 %.2f ms, p99 %.2f ms; mean batch %.1f rows, "
+              "mean denoising steps %.1f\n",
+              r.p_ms(0.5), r.p_ms(0.99), r.mean_batch_rows, r.mean_steps);
+  return r.ok + r.degraded > 0;
+}
+
+}  // namespace
+
+int RunDemo(const std::vector<std::string>& args) {
+  if (WantsHelp(args)) {
+    std::printf(
+        "usage: morphd demo [--walk_seconds S] [--serve_robots N] [--serve_seconds S]\n"
+        "  The end-to-end demo on the shipped defaults: (1) Go1, Stoch 4 and Stoch 5 trot in the\n"
+        "  Simbody world under the expert controller; (2) the policy server answers N virtual\n"
+        "  robots at 50 Hz over the real wire protocol, batching their denoising steps.\n");
+    return 0;
+  }
+  DemoFlags f;
+  try {
+    for (size_t i = 0; i < args.size(); ++i) {
+      auto value = [&]() -> std::string {
+        if (i + 1 >= args.size()) throw ConfigError("flag " + args[i] + " needs a value");
+        return args[++i];
+      };
+      if (args[i] == "--walk_seconds") f.walk_seconds = std::stod(value());
+      else if (args[i] == "--serve_robots") f.serve_robots = std::stoi(value());
+      else if (args[i] == "--serve_seconds") f.serve_seconds = std::stod(value());
+      else throw ConfigError("unknown flag " + args[i] + " (morphd demo --help)");
+    }
+    if (!(f.walk_seconds > 0 && f.walk_seconds <= 600) || f.serve_robots < 1 ||
+        f.serve_robots > 256 || !(f.serve_seconds > 0 && f.serve_seconds <= 600))
+      throw ConfigError("demo flags out of range (walk/serve seconds in (0, 600], robots 1..256)");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd demo: %s\n", e.what());
+    return 2;
+  }
+  // Keep the demo's own table readable: only warnings and errors from the components.
+  proto::LogConfig quiet;
+  quiet.set_level("warn");
+  log::Setup(quiet);
+  std::printf("morphd demo: what runs in this build\n");
+  bool ok = true;
+  try {
+    ok = WalkStage(f) && ok;
+    std::fflush(stdout);
+    ok = ServeStage(f) && ok;
+    std::fflush(stdout);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd demo: %s\n", e.what());
+    return 1;
+  }
+  std::printf("\nnot in this demo yet: a trained MorphDLoco policy walking the robots (none is "
+              "shipped yet: the data collection and training runs have not been done), and the "
+              "robot daemons (see deploy/sim_demo.sh for the kill/restart demo of morphd-robot).\n");
+  std::printf("demo %s\n", ok ? "finished" : "finished with failures (see above)");
+  return ok ? 0 : 1;
+}
+
+}  // namespace morphd::cli
