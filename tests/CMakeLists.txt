@@ -26,3 +26,9 @@ add_test(NAME build.thin_targets_refuse_simbody
           -G ${CMAKE_GENERATOR} -DMORPHD_THIN_PROBE=ON -DMORPHD_BUILD_TESTS=OFF)
 set_tests_properties(build.thin_targets_refuse_simbody PROPERTIES
   PASS_REGULAR_EXPRESSION "Thin robot-side target 'morphd_thin_probe' links")
+
+# The README's main job, shortened: every stage runs and the demo ends cleanly.
+add_test(NAME cli.demo_short COMMAND morphd demo --walk_seconds 1 --serve_robots 3 --serve_seconds 1)
+set_tests_properties(cli.demo_short PROPERTIES PASS_REGULAR_EXPRESSION "demo finished\n" TIMEOUT 120)
+add_test(NAME cli.demo_bad_flag COMMAND morphd demo --walk_seconds -1)
+set_tests_properties(cli.demo_bad_flag PROPERTIES PASS_REGULAR_EXPRESSION "demo flags out of range")
