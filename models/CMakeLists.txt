@@ -32,3 +32,10 @@ morphd_library(trainer
 )
 # Element-wise optimiser loops must round the same in their vector and scalar iterations.
 set_source_files_properties(trainer.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+
+# The CLI verbs (`morphd train`, `morphd bench policy`).
+morphd_library(models_cli
+  SOURCES cli.cc bench.cc
+  DEPS morphd::trainer morphd::dataset
+)
+set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::models_cli)

@@ -32,7 +32,10 @@ uint64_t GetLe(std::string_view b, size_t at, int n) {
 
 std::string ShapeString(const proto::Tensor& t) {
   std::string s = "[";
-  for (int i = 0; i < t.shape_size(); ++i) s += (i ? "," : "") + std::to_string(t.shape(i));
+  for (int i = 0; i < t.shape_size(); ++i) {
+    if (i) s += ',';
+    s += std::to_string(t.shape(i));
+  }
   return s + "]";
 }
 
@@ -143,9 +146,16 @@ std::string ValidateModelFile(const proto::ModelFile& f) {
     const bool shape_ok = s.cols == 0 ? (t.shape_size() == 1 && t.shape(0) == s.rows)
                                       : (t.shape_size() == 2 && t.shape(0) == s.rows &&
                                          t.shape(1) == s.cols);
-    if (!shape_ok)
-      return "tensor '" + s.name + "' has shape " + ShapeString(t) + ", architecture needs [" +
-             std::to_string(s.rows) + (s.cols ? "," + std::to_string(s.cols) : "") + "]";
+    if (!shape_ok) {
+      std::string want = "[";
+      want += std::to_string(s.rows);
+      if (s.cols) {
+        want += ',';
+        want += std::to_string(s.cols);
+      }
+      return "tensor '" + s.name + "' has shape " + ShapeString(t) + ", architecture needs " +
+             want + "]";
+    }
     if (static_cast<size_t>(t.data_size()) != s.size())
       return "tensor '" + s.name + "' has " + std::to_string(t.data_size()) +
              " values for shape " + ShapeString(t);

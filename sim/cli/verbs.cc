@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <string>
 
+#include "models/cli.h"
 #include "proto/observation.h"
 #include "proto/version.h"
 #include "sim/cli/demo.h"
@@ -39,6 +40,7 @@ std::vector<Verb> AllBenches() {
   std::vector<Verb> benches;
   for (auto& b : farm::FarmBenches()) benches.push_back(std::move(b));
   for (auto& b : sim::SimBenches()) benches.push_back(std::move(b));
+  for (auto& b : models::ModelBenches()) benches.push_back(std::move(b));
   return benches;
 }
 
@@ -67,6 +69,7 @@ std::vector<Verb> AllVerbs() {
   for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
+  for (auto& v : models::ModelVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"version", "print the version, source revision and library versions", RunVersion});
   return verbs;
 }

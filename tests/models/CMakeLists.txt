@@ -6,3 +6,6 @@ morphd_test(models_test
 morphd_test(models_alloc_test
   SOURCES policy_alloc_test.cc
   DEPS morphd::models GTest::gtest_main)
+morphd_test(models_cli_test
+  SOURCES cli_test.cc
+  DEPS morphd::models_cli GTest::gtest_main)

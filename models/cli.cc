@@ -1,0 +1,119 @@
+#include "models/cli.h"
+
+#include <cstdio>
+#include <exception>
+
+#include "models/model_file.h"
+#include "models/policy.h"
+#include "models/trainer.h"
+#include "proto/dataset_file.h"
+#include "proto/logging.h"
+#include "proto/textproto.h"
+
+namespace morphd::models {
+namespace {
+
+int RunTrain(const std::vector<std::string>& args) {
+  proto::TrainCommand cmd;
+  if (cli::WantsHelp(args)) {
+    std::printf(
+        "usage: morphd train (--data FILE | --synthetic N) --out MODEL [flags]\n"
+        "  Trains the MorphDLoco policy (DDPM, or --bc for the behaviour-cloning baseline) and\n"
+        "  writes a model file (models/model_file.h). --data reads an expert dataset file\n"
+        "  (proto/dataset_file.h, written by `morphd collect`). --synthetic N trains on N samples\n"
+        "  of a made-up function of the inputs (models/trainer.h SyntheticData): test data only,\n"
+        "  it does not make a walking policy. Progress (loss, samples/s, ETA) is logged.\n\n"
+        "flags:\n%s",
+        DescribeFlags(cmd).c_str());
+    return 0;
+  }
+  try {
+    // A --config file first, then the flags over it.
+    for (size_t i = 0; i + 1 < args.size(); ++i)
+      if (args[i] == "--config") LoadTextProtoFile(args[i + 1], &cmd);
+    for (const auto& a : args)
+      if (a.rfind("--config=", 0) == 0) LoadTextProtoFile(a.substr(9), &cmd);
+    const std::vector<std::string> rest = ApplyFlagOverrides(&cmd, args);
+    if (!rest.empty()) {
+      std::fprintf(stderr, "morphd train: unexpected argument '%s' (morphd train --help)\n",
+                   rest[0].c_str());
+      return 2;
+    }
+    if (cmd.out().empty()) {
+      std::fprintf(stderr, "morphd train: --out MODEL is required\n");
+      return 2;
+    }
+    if (cmd.data().empty() == (cmd.synthetic() <= 0)) {
+      std::fprintf(stderr, "morphd train: give exactly one of --data FILE or --synthetic N\n");
+      return 2;
+    }
+    auto log = log::Get("train");
+    TrainData data;
+    std::string source;
+    if (!cmd.data().empty()) {
+      dataset::Reader reader(cmd.data());
+      std::vector<dataset::Sample> chunk;
+      std::vector<dataset::Sample> all;
+      while (reader.NextChunk(&chunk)) {
+        for (auto& s : chunk) {
+          if (cmd.max_samples() > 0 && static_cast<int64_t>(all.size()) >= cmd.max_samples()) break;
+          all.push_back(std::move(s));
+        }
+      }
+      const int D = obs::kHistoryDim + obs::kProfileDim + obs::kCommandDim + obs::kGaitDim;
+      data.inputs.resize(D, static_cast<Eigen::Index>(all.size()));
+      data.actions.resize(obs::kActionDim, static_cast<Eigen::Index>(all.size()));
+      for (size_t j = 0; j < all.size(); ++j) {
+        int o = 0;
+        const auto& in = all[j].input;
+        for (float v : in.history) data.inputs(o++, j) = v;
+        for (float v : in.profile) data.inputs(o++, j) = v;
+        for (float v : in.command) data.inputs(o++, j) = v;
+        for (float v : in.gait) data.inputs(o++, j) = v;
+        for (int i = 0; i < obs::kActionDim; ++i) data.actions(i, j) = all[j].action[i];
+      }
+      source = cmd.data();
+      log->info("read {} samples from {}", data.size(), cmd.data());
+    } else {
+      data = SyntheticData(cmd.synthetic(), cmd.train().seed(), cmd.synthetic_bimodal());
+      source = "synthetic";
+      log->info("made {} synthetic samples (test data, not a locomotion dataset)", data.size());
+    }
+    proto::ModelArchitecture arch = cmd.arch();
+    if (cmd.bc()) arch.set_diffusion(false);
+    Trainer trainer(arch, cmd.schedule(), cmd.train(), std::move(data));
+    if (!cmd.resume().empty()) {
+      trainer.Resume(cmd.resume());
+      log->info("resumed from {} at step {}", cmd.resume(), trainer.step());
+    }
+    trainer.Run();
+    proto::ModelFile f = trainer.Export();
+    f.mutable_provenance()->set_note("trained on " + source);
+    SaveModelFile(cmd.out(), f);
+    auto policy = Policy::FromModelFile(f);
+    std::printf("wrote %s: %s, %lld steps, train loss %.5f, validation loss %.5f\n",
+                cmd.out().c_str(), policy->identity().c_str(),
+                static_cast<long long>(f.provenance().train_steps()), f.provenance().train_loss(),
+                f.provenance().val_loss());
+    return 0;
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd train: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd train: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace
+
+std::vector<cli::Verb> ModelVerbs() {
+  return {{"train", "train the policy (DDPM or --bc) on a dataset file, write a model file", RunTrain}};
+}
+
+std::vector<cli::Verb> ModelBenches() {
+  return {{"policy", "policy inference (B = 1..256) and training throughput vs Eigen GEMM",
+           RunPolicyBench}};
+}
+
+}  // namespace morphd::models
