@@ -11,14 +11,14 @@ set_target_properties(morphd_sim_model PROPERTIES CXX_STANDARD 17)
 target_compile_options(morphd_sim_model PRIVATE -UNDEBUG)
 
 morphd_library(sim_world
-  SOURCES world.cc motions.cc
+  SOURCES world.cc motions.cc png.cc render.cc realtime_runner.cc
   DEPS morphd::proto Eigen3::Eigen
   PRIVATE_DEPS morphd::sim_model
 )
 target_compile_definitions(morphd_sim_world PRIVATE MORPHD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 morphd_library(sim_world_cli
-  SOURCES cli.cc
+  SOURCES cli.cc bench.cc
   DEPS morphd::sim_world morphd::proto
 )
 set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::sim_world_cli)

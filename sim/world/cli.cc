@@ -1,6 +1,7 @@
 // `morphd sim` and `morphd bench sim`.
 #include "sim/world/cli.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -10,7 +11,9 @@
 
 #include "proto/sim.pb.h"
 #include "proto/textproto.h"
+#include "sim/world/bench.h"
 #include "sim/world/motions.h"
+#include "sim/world/render.h"
 #include "sim/world/world.h"
 
 namespace morphd::sim {
@@ -71,6 +74,15 @@ int RunSim(const std::vector<std::string>& args) {
     sum.start = world.reading().base_pos_world;
     const int ticks = static_cast<int>(std::lround(cfg.seconds() / world.control_dt()));
     const JointArray lo = JointLower(ep.robot), hi = JointUpper(ep.robot);
+    // Frames for --render: at t = 0 and evenly after, the last at the end.
+    std::vector<Snapshot> frames;
+    const int n_frames = cfg.frames();
+    if (!cfg.render().empty() && (n_frames < 1 || n_frames > 64))
+      throw ConfigError("--frames must be in [1, 64]");
+    std::vector<int> frame_ticks;  // tick index after which a frame is taken
+    for (int i = 1; i < n_frames; ++i)
+      frame_ticks.push_back(static_cast<int>(std::lround(static_cast<double>(i) * ticks / (n_frames - 1))) - 1);
+    if (!cfg.render().empty()) frames.push_back(TakeSnapshot(world));
     const auto t0 = std::chrono::steady_clock::now();
     for (int k = 0; k < ticks; ++k) {
       const auto& r = world.StepAbsolute(MotionTargets(*motion, world, k * world.control_dt()));
@@ -95,6 +107,9 @@ int RunSim(const std::vector<std::string>& args) {
       sum.tilt_max = std::max(sum.tilt_max, tilt);
       for (int j = 0; j < kNumJoints; ++j)
         sum.max_q_violation = std::max({sum.max_q_violation, r.q[j] - hi[j], lo[j] - r.q[j]});
+      if (!cfg.render().empty() &&
+          std::find(frame_ticks.begin(), frame_ticks.end(), k) != frame_ticks.end())
+        frames.push_back(TakeSnapshot(world));
       if (r.fallen && !sum.fallen) {
         sum.fallen = true;
         sum.fall_reason = r.fall_reason;
@@ -128,8 +143,10 @@ int RunSim(const std::vector<std::string>& args) {
       std::ofstream(cfg.json()) << js.str() << "\n";
     }
     if (!cfg.render().empty()) {
-      std::fprintf(stderr, "morphd sim: --render is not built yet\n");
-      return 1;
+      const Image img = RenderStrip(frames, cfg.slope(), ep.robot.profile().body_length());
+      WritePng(img, cfg.render());
+      std::fprintf(stderr, "morphd sim: wrote %s (%d frames, %dx%d px)\n", cfg.render().c_str(),
+                   static_cast<int>(frames.size()), img.width, img.height);
     }
     return 0;
   } catch (const std::exception& e) {
@@ -144,6 +161,9 @@ std::vector<cli::Verb> SimVerbs() {
   return {{"sim", "simulate a robot standing or trotting (--render out.png draws it)", RunSim}};
 }
 
-std::vector<cli::Verb> SimBenches() { return {}; }
+std::vector<cli::Verb> SimBenches() {
+  return {{"sim", "simulator real-time factor per robot (stand, trot), slope creep vs a 10x finer step",
+           RunSimBench}};
+}
 
 }  // namespace morphd::sim
