@@ -10,6 +10,7 @@
 #include "models/cli.h"
 #include "proto/observation.h"
 #include "proto/version.h"
+#include "sim/bridge/cli.h"
 #include "sim/cli/demo.h"
 #include "server/cli.h"
 #include "sim/farm/cli.h"
@@ -64,6 +65,7 @@ int RunBench(const std::vector<std::string>& args) {
 std::vector<Verb> AllVerbs() {
   std::vector<Verb> verbs;
   // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
+  for (auto& v : sim::BridgeVerbs()) verbs.push_back(std::move(v));
   for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
   for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
   for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));

@@ -1,5 +1,5 @@
-if(NOT TARGET morphd_sim_bridge)
-  return()
+if(NOT TARGET morphd_sim_world)
+  return()  # the stub bridge has nothing to test
 endif()
 morphd_test(sim_bridge_test
   SOURCES sim_robot_test.cc

@@ -75,7 +75,7 @@ TEST_P(SimRobotTest, StandsThroughLateGarbageKilledAndRestartedServer) {
   EXPECT_LT(crouched, standing - 0.02);  // it really crouched
   server.set_mode(FakeServer::Mode::kAnswer);
   server.Start();  // restarted
-  Sleep(2.0);
+  Sleep(3.0);  // reconnect back-off (<= 1 s) + blend (0.5 s), with margin for a loaded machine
   EXPECT_EQ(safety.state(), SafetyState::kActive);
   const double resumed = sim.stats().base_height;
   EXPECT_NEAR(resumed, standing, 0.03);
