@@ -15,6 +15,8 @@
 #include "server/cli.h"
 #include "sim/farm/cli.h"
 #include "sim/world/cli.h"
+#include "sim/eval/cli.h"
+#include "sim/experts/cli.h"
 
 namespace morphd::cli {
 namespace {
@@ -69,6 +71,8 @@ std::vector<Verb> AllVerbs() {
   for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
   for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
   for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : eval::EvalVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : experts::ExpertVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
   for (auto& v : models::ModelVerbs()) verbs.push_back(std::move(v));

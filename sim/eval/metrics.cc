@@ -108,19 +108,18 @@ EpisodeMetrics ComputeMetrics(const std::vector<TickRecord>& ticks, const Metric
   m.gait_match_aligned = !ticks.front().clock_from_controller;
   m.gait_match = GaitMatch(ticks, begin, end, m.gait_match_aligned, o.align_window_s, o.duty);
 
-  // Settling after the first gait change.
-  size_t change = 0;
-  for (size_t i = 1; i < end; ++i)
-    if (ticks[i].gait != ticks[0].gait) {
-      change = i;
-      break;
-    }
-  if (change > 0) {
+  // Settling after each gait change: cycles (of the new gait) until `settle_cycles`
+  // consecutive one-cycle windows match it at >= settle_threshold.
+  double settle_sum = 0;
+  for (size_t change = 1; change < end; ++change) {
+    if (ticks[change].gait == ticks[change - 1].gait) continue;
     const double f = ticks[change].gait_frequency;
     const double dt = ticks[change].time - ticks[change - 1].time;
     const size_t n_cycle = std::max<size_t>(1, static_cast<size_t>(std::lround(1.0 / (f * dt))));
-    m.settle_cycles = std::numeric_limits<double>::infinity();
-    for (size_t s = change; s + o.settle_cycles * n_cycle <= end; ++s) {
+    size_t seg_end = change + 1;
+    while (seg_end < end && ticks[seg_end].gait == ticks[change].gait) ++seg_end;
+    double cycles = std::numeric_limits<double>::infinity();
+    for (size_t s = change; s + o.settle_cycles * n_cycle <= seg_end; ++s) {
       bool ok = true;
       for (int c = 0; c < o.settle_cycles && ok; ++c) {
         const auto a = BestAgree(ticks, s + c * n_cycle, s + (c + 1) * n_cycle,
@@ -128,11 +127,14 @@ EpisodeMetrics ComputeMetrics(const std::vector<TickRecord>& ticks, const Metric
         ok = a.second > 0 && static_cast<double>(a.first) / a.second >= o.settle_threshold;
       }
       if (ok) {
-        m.settle_cycles = (ticks[s].time - ticks[change].time) * f;
+        cycles = (ticks[s].time - ticks[change].time) * f;
         break;
       }
     }
+    m.settle_each.push_back(cycles);
+    settle_sum += cycles;
   }
+  if (!m.settle_each.empty()) m.settle_cycles = settle_sum / m.settle_each.size();
   return m;
 }
 

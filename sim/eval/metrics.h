@@ -54,8 +54,9 @@ struct EpisodeMetrics {
   double gait_match = 0;                  // fraction of (tick, leg) agreeing with the schedule
   bool gait_match_aligned = false;        // the schedule's phase was aligned per window
   double foot_slip = 0;                   // m/s, mean horizontal speed of feet in contact
-  double settle_cycles = -1;              // gait cycles to settle after a gait change (-1 none,
-                                          // +inf never settled)
+  double settle_cycles = -1;              // mean gait cycles to settle after a gait change
+                                          // (-1: no change; +inf: one never settled)
+  std::vector<double> settle_each;        // per change, in order
   int n_steady_ticks = 0;
 };
 
@@ -70,8 +71,8 @@ bool ScheduledStance(const std::array<float, 3>& theta, double clock, double shi
 double GaitMatch(const std::vector<TickRecord>& ticks, size_t begin, size_t end, bool align,
                  double window_s, double duty);
 
-// All metrics of one episode. A gait change (the first tick whose gait differs from the first
-// tick's) gives settle_cycles.
+// All metrics of one episode. Every gait change (a tick whose commanded gait differs from the
+// previous tick's) gives a settle time, measured within that gait's segment.
 EpisodeMetrics ComputeMetrics(const std::vector<TickRecord>& ticks,
                               const MetricsOptions& options = {});
 

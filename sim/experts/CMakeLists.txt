@@ -1,5 +1,6 @@
 # The model-based expert gait controllers and the dataset collector (`morphd collect`).
-# expert_model: pure leg kinematics and the gait clock; experts: the controller on the World.
+# expert_model: pure leg kinematics and the gait clock; experts: the controller on the World;
+# collector: parallel expert episodes into a dataset file, and the `collect` verb.
 morphd_library(expert_model
   SOURCES leg_kinematics.cc gait_clock.cc
   DEPS morphd::proto Eigen3::Eigen
@@ -9,4 +10,9 @@ if(TARGET morphd_sim_world)
     SOURCES expert_controller.cc
     DEPS morphd::expert_model morphd::eval morphd::proto Eigen3::Eigen
   )
+  morphd_library(collector
+    SOURCES collector.cc cli.cc
+    DEPS morphd::experts morphd::eval morphd::dataset morphd::sim_world Threads::Threads
+  )
+  set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::collector)
 endif()

@@ -1,7 +1,10 @@
 #include "sim/experts/expert_controller.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 
 #include "proto/textproto.h"
 
@@ -15,22 +18,24 @@ constexpr double kGravity = 9.81;
 constexpr const char* kDefaultConfig = R"pb(
   defaults {
     frequency: 3.0 swing_height: 0.16 push: 0.0 push_start: 0.5 kp_scale: 1.0
-    pitch_rate_gain: 0.08 roll_rate_gain: 0.08 height: 1.0 slope_shift: 1.0 lead: 0.02
+    pitch_rate_gain: 0.0 roll_rate_gain: 0.0 height: 1.0 slope_shift: 1.0 lead: 0.02
     foothold_gain: 0.03 lateral_foothold_gain: 0.08 velocity_integral_gain: 2.0
-    pitch_offset: 0.0
+    pitch_offset: 0.0 touchdown_depth: 0.0 swing_roll_compensation: 1.0
+    swing_pitch_compensation: 1.0 stance_width: 1.0
   }
   trot { frequency: 3.0 }
-  pace { frequency: 4.0 }
-  pronk { frequency: 3.0 swing_height: 0.115 push: 0.1 push_start: 0.4 }
-  bound { frequency: 5.2 push: 0.03 push_start: 0.5 }
+  pace { frequency: 5.0 stance_width: 0.5 }
+  pronk {
+    frequency: 3.9 swing_height: 0.122 push: 0.1 push_start: 0.3 touchdown_depth: 0.029
+    foothold_gain: 0.058 lateral_foothold_gain: 0.057 roll_rate_gain: 0.029
+    pitch_rate_gain: 0.035 height: 0.89
+  }
+  bound { frequency: 5.2 push: 0.03 push_start: 0.5 swing_pitch_compensation: 0.0 }
   overrides { robot: "stoch4" gait: "trot" params { frequency: 2.7 } }
-  overrides { robot: "stoch4" gait: "pace" params { frequency: 3.5 } }
-  overrides { robot: "stoch4" gait: "pronk" params { frequency: 2.9 } }
   overrides { robot: "stoch5" gait: "trot" params { frequency: 2.5 } }
-  overrides { robot: "stoch5" gait: "pace" params { frequency: 3.0 } }
-  overrides { robot: "stoch5" gait: "pronk" params { frequency: 2.9 } }
   overrides { robot: "stoch5" gait: "" params { lateral_foothold_gain: 0.13 } }
   overrides { robot: "stoch5" gait: "bound" terrain: "slope" params { frequency: 4.1 } }
+  overrides { robot: "" gait: "pronk" terrain: "slope" params { slope_shift: 1.5 } }
 )pb";
 
 void MergeParams(const proto::ExpertGaitParams& from, proto::ExpertGaitParams* to) {
@@ -170,16 +175,32 @@ obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::Policy
       mass_ * kGravity *
       Eigen::Vector3d(std::sin(slope_) * uphill.x(), std::sin(slope_) * uphill.y(), std::cos(slope_));
 
+  // Measured trunk attitude relative to the desired frame (terrain-parallel, same heading).
+  const Eigen::Matrix3d terrain = Eigen::AngleAxisd(-slope_, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const Eigen::Matrix3d in_terrain = terrain.transpose() * r.base_quat.toRotationMatrix();
+  const double heading = std::atan2(in_terrain(1, 0), in_terrain(0, 0));
+  const Eigen::Matrix3d tilt =
+      Eigen::AngleAxisd(-heading, Eigen::Vector3d::UnitZ()).toRotationMatrix() * in_terrain;
+  const double tilt_pitch = std::asin(std::clamp(-tilt(2, 0), -1.0, 1.0));
+  const double tilt_roll = std::atan2(tilt(2, 1), tilt(2, 2));
+  const Eigen::Matrix3d swing_rot =
+      (Eigen::AngleAxisd(P.swing_pitch_compensation() * tilt_pitch, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(P.swing_roll_compensation() * tilt_roll, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
+
   const auto phases = clock_.Legs(P.lead());
   int n_stance = 0;
   for (const auto& ph : phases) n_stance += ph.stance;
 
   const Eigen::Vector3d w = r.base_ang_vel_body;
+  const Eigen::Matrix3d pitch_rot =
+      Eigen::AngleAxisd(P.pitch_offset(), Eigen::Vector3d::UnitY()).toRotationMatrix();
   JointArray q_target = q_default_;
   const double foothold_limit = config_.foothold_limit() * L;
   for (int leg = 0; leg < kNumLegs; ++leg) {
     const LegPhase& ph = phases[leg];
     Eigen::Vector3d nom = nominal_[leg];
+    nom.y() *= P.stance_width();
     nom.z() = legs_[leg].hip.z() - h;
     nom.head<2>() += shift;
     Eigen::Vector3d& p = target_[leg];
@@ -211,16 +232,24 @@ obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::Policy
       const Eigen::Vector2d land = n_xy + (v_cmd + yaw_step) * (0.5 * t_stance) + corr;
       const double b = SmoothStep(ph.progress);
       p.head<2>() = liftoff_[leg].head<2>() + (land - liftoff_[leg].head<2>()) * b;
-      p.z() = liftoff_[leg].z() + (nom.z() - liftoff_[leg].z()) * b +
+      const double z_land = nom.z() - P.touchdown_depth() * L;
+      p.z() = liftoff_[leg].z() + (z_land - liftoff_[leg].z()) * b +
               P.swing_height() * L * std::sin(M_PI * ph.progress);
     }
-    // Inverse kinematics and the weight feed-forward.
-    const IkResult ik = LegInverse(legs_[leg], p);
+    // Swing feet aim in the measured attitude (faded in over the first 30 % of the swing).
+    Eigen::Vector3d p_plan = p;
+    if (!ph.stance) {
+      const double k = SmoothStep(ph.progress / 0.3);
+      p_plan = p + k * (swing_rot.transpose() * p - p);
+    }
+    // Inverse kinematics (in the trunk frame of the desired attitude: pitched by pitch_offset
+    // from the terrain) and the weight feed-forward.
+    const IkResult ik = LegInverse(legs_[leg], pitch_rot.transpose() * p_plan);
     Eigen::Vector3d q = ik.q;
     if (ph.stance && config_.weight_feedforward() && n_stance > 0) {
       // Fade the load in and out over the first and last 10 % of the stance.
       const double fade = std::clamp(std::min(ph.progress, 1.0 - ph.progress) / 0.1, 0.0, 1.0);
-      const Eigen::Vector3d f = grf_total * (fade / n_stance);
+      const Eigen::Vector3d f = pitch_rot.transpose() * grf_total * (fade / n_stance);
       const Eigen::Vector3d tau = -LegJacobian(legs_[leg], q).transpose() * f;
       for (int k = 0; k < 3; ++k) q[k] += tau[k] / (kp_[3 * leg + k] * P.kp_scale());
     }
@@ -230,6 +259,19 @@ obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::Policy
     }
   }
 
+  if (std::getenv("MORPHD_EXPERT_TRACE")) {
+    std::fprintf(stderr, "t %.2f g %.2f h %.3f rp %+.3f %+.3f v %+.2f %+.2f w %+.2f |", time_,
+                 clock_.value(), r.base_height, r.rpy.x(), r.rpy.y(), v_meas.x(), v_meas.y(),
+                 wz_meas);
+    for (int leg = 0; leg < kNumLegs; ++leg) {
+      const Eigen::Vector3d q(r.q[3 * leg], r.q[3 * leg + 1], r.q[3 * leg + 2]);
+      const Eigen::Vector3d act = LegForward(legs_[leg], q);
+      std::fprintf(stderr, " %c%c z %+.3f/%+.3f x %+.3f/%+.3f", phases[leg].stance ? 'S' : 's',
+                   r.foot_contact[leg] ? 'C' : '.', target_[leg].z(), act.z(), target_[leg].x(),
+                   act.x());
+    }
+    std::fprintf(stderr, "\n");
+  }
   schedule_clock_ = clock_.value();
   clock_.Advance(dt_);
   time_ += dt_;

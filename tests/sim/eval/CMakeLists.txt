@@ -1,3 +1,8 @@
 morphd_test(eval_metrics_test
-  SOURCES metrics_test.cc
+  SOURCES metrics_test.cc plot_test.cc
   DEPS morphd::eval_metrics GTest::gtest_main)
+if(TARGET morphd_eval)
+  morphd_test(eval_runner_test
+    SOURCES runner_test.cc
+    DEPS morphd::eval GTest::gtest_main)
+endif()

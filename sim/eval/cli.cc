@@ -1,0 +1,163 @@
+#include "sim/eval/cli.h"
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "proto/logging.h"
+#include "proto/textproto.h"
+#include "sim/eval/plot.h"
+#include "sim/eval/runner.h"
+#include "sim/experts/expert_controller.h"
+#include "sim/world/world.h"
+
+namespace morphd::eval {
+namespace {
+
+proto::ExpertConfig LoadExpertConfig(const std::string& path) {
+  // The file is merged over the built-in config (its overrides apply after the built-in ones).
+  proto::ExpertConfig c = experts::DefaultExpertConfig();
+  if (!path.empty()) LoadTextProtoFile(path, &c);
+  return c;
+}
+
+// Reads --config FILE (if any), then the --flags, into `msg`. Returns false after printing a
+// usage error.
+bool ParseArgs(const std::vector<std::string>& args, google::protobuf::Message* msg,
+               const char* verb) {
+  try {
+    std::vector<std::string> rest;
+    for (size_t i = 0; i < args.size(); ++i) {
+      if (args[i] == "--config" && i + 1 < args.size()) {
+        LoadTextProtoFile(args[++i], msg);
+      } else if (args[i].rfind("--config=", 0) == 0) {
+        LoadTextProtoFile(args[i].substr(9), msg);
+      } else {
+        rest.push_back(args[i]);
+      }
+    }
+    const auto left = ApplyFlagOverrides(msg, rest);
+    if (!left.empty()) {
+      std::fprintf(stderr, "morphd %s: unexpected argument '%s' (--help lists the flags)\n", verb,
+                   left[0].c_str());
+      return false;
+    }
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd %s: %s\n", verb, e.what());
+    return false;
+  }
+  return true;
+}
+
+bool WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream f(path);
+  f << text;
+  return static_cast<bool>(f);
+}
+
+int RunEval(const std::vector<std::string>& args) {
+  proto::EvalConfig config;
+  if (cli::WantsHelp(args)) {
+    std::printf("usage: morphd eval [--config file.txtpb] [--flags]\n  Runs the evaluation table "
+                "(robot x gait x case, randomised seeds) and prints it; --json writes it too.\n\n"
+                "flags:\n%s", DescribeFlags(config).c_str());
+    return 0;
+  }
+  if (!ParseArgs(args, &config, "eval")) return 2;
+  try {
+    const auto factory = MakeControllerFactory(config.controller(), config.expert_config());
+    const TableResult t = EvaluateTable(config, factory, MakeFrequencyFn(config.expert_config()));
+    std::printf("%s", TableText(t, config).c_str());
+    if (!config.json().empty()) {
+      if (!WriteFile(config.json(), TableJson(t, config))) {
+        std::fprintf(stderr, "morphd eval: cannot write %s\n", config.json().c_str());
+        return 1;
+      }
+      std::printf("wrote %s\n", config.json().c_str());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd eval: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+int RunPlot(const std::vector<std::string>& args) {
+  proto::PlotConfig config;
+  if (cli::WantsHelp(args)) {
+    std::printf("usage: morphd plot [--flags]\n  Runs one episode and writes <out>_velocity.svg "
+                "(velocity tracking) and <out>_contacts.svg (foot contacts).\n\nflags:\n%s",
+                DescribeFlags(config).c_str());
+    return 0;
+  }
+  if (!ParseArgs(args, &config, "plot")) return 2;
+  try {
+    EpisodeSpec spec;
+    spec.world.robot = sim::LoadRobot(config.robot());
+    spec.world.slope_deg = config.slope();
+    spec.world.seed = config.seed();
+    spec.world.randomize = config.randomize();
+    spec.duration_s = config.duration();
+    const auto frequency = MakeFrequencyFn(config.expert_config());
+    std::stringstream ss(config.gaits());
+    std::string name;
+    double start = 0;
+    while (std::getline(ss, name, ',')) {
+      const auto g = GaitFromName(name);
+      if (!g) throw ConfigError("--gaits: unknown gait '" + name + "'");
+      CommandSegment s;
+      s.start_s = start;
+      s.command.gait = *g;
+      s.command.theta = GaitTheta(*g);
+      s.command.velocity = {static_cast<float>(config.vx()), static_cast<float>(config.vy()),
+                            static_cast<float>(config.wz())};
+      s.gait_frequency = frequency(config.robot(), *g, config.slope());
+      spec.commands.push_back(s);
+      start += config.switch_s();
+    }
+    if (spec.commands.empty()) throw ConfigError("--gaits is empty");
+    auto controller = MakeControllerFactory(config.controller(), config.expert_config())();
+    sim::World world(spec.world);
+    const EpisodeResult r = RunEpisode(world, *controller, spec);
+    const auto& m = r.metrics;
+    const std::string title = fmt::format(
+        "{} {} {} slope {:.0f} deg, seed {}: vx {:.2f} vy {:.2f} wz {:.2f}, match {:.2f}{}",
+        config.controller(), config.robot(), config.gaits(), config.slope(), config.seed(),
+        m.mean_velocity[0], m.mean_velocity[1], m.mean_velocity[2], m.gait_match,
+        m.survived ? "" : fmt::format(", FELL at {:.1f} s", m.fall_time));
+    const std::string v = config.out() + "_velocity.svg", c = config.out() + "_contacts.svg";
+    if (!WriteFile(v, VelocitySvg(r.ticks, title)) || !WriteFile(c, ContactSvg(r.ticks, title))) {
+      std::fprintf(stderr, "morphd plot: cannot write %s\n", v.c_str());
+      return 1;
+    }
+    std::printf("%s\nwrote %s and %s\n", title.c_str(), v.c_str(), c.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd plot: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config) {
+  if (name == "expert") {
+    const proto::ExpertConfig c = LoadExpertConfig(expert_config);
+    return [c] { return std::make_unique<experts::ExpertController>(c); };
+  }
+  throw ConfigError("--controller: unknown controller '" + name + "' (known: expert)");
+}
+
+FrequencyFn MakeFrequencyFn(const std::string& expert_config) {
+  const proto::ExpertConfig c = LoadExpertConfig(expert_config);
+  return [c](const std::string& robot, Gait g, double slope) {
+    return experts::ResolveParams(c, robot, g, slope).frequency();
+  };
+}
+
+std::vector<cli::Verb> EvalVerbs() {
+  return {{"eval", "evaluate a controller: the robot x gait x terrain table (morphd eval --help)", RunEval},
+          {"plot", "SVG velocity-tracking and foot-contact plots of one episode", RunPlot}};
+}
+
+}  // namespace morphd::eval

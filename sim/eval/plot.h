@@ -1,0 +1,22 @@
+// SVG plots of one episode's tick log (metrics.h TickRecord), written by hand (no library):
+// velocity tracking (the paper's Fig. 3 style: measured vx, vy, wz against the command) and a
+// foot-contact diagram (Fig. 4 style: black bars where a foot touches, background tinted by the
+// commanded gait). Pure functions; thread-safe.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "sim/eval/metrics.h"
+
+namespace morphd::eval {
+
+// Three stacked panels (vx, vy, wz) of measured (blue) and commanded (black) values over time.
+std::string VelocitySvg(const std::vector<TickRecord>& ticks, const std::string& title);
+
+// One row per leg (FL, FR, RL, RR): black where in contact; below, the scheduled stance in grey;
+// the background is tinted by the commanded gait (bound purple, pronk green, trot red,
+// pace blue, as in the paper).
+std::string ContactSvg(const std::vector<TickRecord>& ticks, const std::string& title);
+
+}  // namespace morphd::eval

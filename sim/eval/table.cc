@@ -1,0 +1,223 @@
+#include "sim/eval/table.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "proto/textproto.h"
+#include "sim/eval/runner.h"
+#include "sim/world/world.h"
+
+namespace morphd::eval {
+namespace {
+
+std::vector<std::string> Split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+constexpr double kVelocityTolerance = 0.1;  // m/s (rad/s for yaw): |mean - command|
+constexpr double kMatchBar = 0.85;
+
+struct Job {
+  size_t cell = 0;
+  uint64_t seed = 0;
+};
+
+}  // namespace
+
+TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFactory& factory,
+                          const FrequencyFn& frequency) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto robots = Split(config.robots());
+  const auto gaits = Split(config.gaits());
+  const auto cases = Split(config.cases());
+  if (config.seeds() < 1) throw ConfigError("--seeds must be >= 1");
+  if (config.duration() < 4) throw ConfigError("--duration must be >= 4 s");
+  for (const auto& g : gaits)
+    if (!GaitFromName(g)) throw ConfigError("--gaits: unknown gait '" + g + "'");
+  for (const auto& c : cases)
+    if (c != "flat" && c != "slope" && c != "lateral" && c != "yaw" && c != "transition")
+      throw ConfigError("--cases: unknown case '" + c + "' (flat, slope, lateral, yaw, transition)");
+  std::vector<proto::RobotDescription> descriptions;
+  for (const auto& r : robots) descriptions.push_back(sim::LoadRobot(r));
+
+  // Cells and their specs (the seed is filled per job).
+  TableResult result;
+  std::vector<EpisodeSpec> specs;
+  for (const auto& c : cases)
+    for (size_t r = 0; r < robots.size(); ++r) {
+      std::vector<std::string> cell_gaits = gaits;
+      if (c == "transition") cell_gaits = {"sequence"};
+      for (const auto& g : cell_gaits) {
+        CellResult cell;
+        cell.robot = robots[r];
+        cell.gait = g;
+        cell.case_name = c;
+        EpisodeSpec spec;
+        spec.world.robot = descriptions[r];
+        spec.world.randomize = config.randomize();
+        if (!config.pushes()) spec.world.ranges.push_probability = 0.0;
+        spec.duration_s = config.duration();
+        spec.keep_ticks = false;
+        cell.axis = c == "lateral" ? 1 : c == "yaw" ? 2 : 0;
+        cell.command = c == "lateral" ? config.vy() : c == "yaw" ? config.wz() : config.vx();
+        cell.slope_deg = c == "slope" ? config.slope() : 0.0;
+        spec.world.slope_deg = cell.slope_deg;
+        std::vector<Gait> seq;
+        if (c == "transition") {
+          seq = {Gait::kBound, Gait::kPronk, Gait::kTrot, Gait::kPace};
+          spec.duration_s = std::max(config.duration(), 4 * config.transition_s());
+        } else {
+          seq = {*GaitFromName(g)};
+        }
+        for (size_t k = 0; k < seq.size(); ++k) {
+          CommandSegment s;
+          s.start_s = k * config.transition_s();
+          s.command.gait = seq[k];
+          s.command.theta = GaitTheta(seq[k]);
+          s.command.velocity[cell.axis] = static_cast<float>(cell.command);
+          s.gait_frequency = frequency(robots[r], seq[k], cell.slope_deg);
+          spec.commands.push_back(s);
+        }
+        result.cells.push_back(cell);
+        specs.push_back(spec);
+      }
+    }
+
+  std::vector<Job> jobs;
+  for (size_t c = 0; c < result.cells.size(); ++c)
+    for (int s = 0; s < config.seeds(); ++s) jobs.push_back({c, config.seed() + s});
+  std::vector<std::vector<EpisodeResult>> per_cell(result.cells.size());
+  std::atomic<size_t> next{0};
+  std::mutex mu;
+  std::exception_ptr failure;
+  auto worker = [&] {
+    try {
+      std::unique_ptr<Controller> controller = factory();
+      std::unique_ptr<sim::World> world;
+      while (true) {
+        const size_t j = next++;
+        if (j >= jobs.size()) return;
+        EpisodeSpec spec = specs[jobs[j].cell];
+        spec.world.seed = jobs[j].seed;
+        if (!world) world = std::make_unique<sim::World>(spec.world);
+        EpisodeResult r = RunEpisode(*world, *controller, spec);
+        std::lock_guard<std::mutex> lock(mu);
+        per_cell[jobs[j].cell].push_back(std::move(r));
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mu);
+      if (!failure) failure = std::current_exception();
+      next = jobs.size();
+    }
+  };
+  const int n = config.workers() > 0
+                    ? config.workers()
+                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::thread> threads;
+  for (int i = 0; i < n; ++i) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  if (failure) std::rethrow_exception(failure);
+
+  // Aggregate.
+  for (size_t c = 0; c < result.cells.size(); ++c) {
+    CellResult& cell = result.cells[c];
+    const auto& runs = per_cell[c];
+    cell.seeds = static_cast<int>(runs.size());
+    double settle = 0;
+    int settle_n = 0;
+    cell.gait_match_min = 1.0;
+    for (const auto& r : runs) {
+      const auto& m = r.metrics;
+      cell.survived += m.survived;
+      cell.mean_velocity += m.mean_velocity[cell.axis] / runs.size();
+      cell.rms_error += m.rms_error[cell.axis] / runs.size();
+      cell.worst_error = std::max(cell.worst_error, std::abs(m.mean_velocity[cell.axis] - cell.command));
+      cell.gait_match += m.gait_match / runs.size();
+      cell.gait_match_min = std::min(cell.gait_match_min, m.gait_match);
+      cell.foot_slip += m.foot_slip / runs.size();
+      cell.wall_s += r.wall_s;
+      result.sim_s += r.ticks.empty() ? r.n_ticks * 0.02 : r.ticks.back().time;
+      if (m.settle_cycles >= 0) {
+        settle += m.settle_cycles;
+        ++settle_n;
+      }
+    }
+    if (settle_n) cell.settle_cycles = settle / settle_n;
+    cell.mean_error = cell.mean_velocity - cell.command;
+    std::vector<std::string> why;
+    if (cell.survived < cell.seeds) why.push_back(fmt::format("survival {}/{}", cell.survived, cell.seeds));
+    if (std::abs(cell.mean_error) > kVelocityTolerance)
+      why.push_back(fmt::format("|mean error| {:.3f} > {}", std::abs(cell.mean_error), kVelocityTolerance));
+    if (cell.gait_match < kMatchBar) why.push_back(fmt::format("match {:.3f} < {}", cell.gait_match, kMatchBar));
+    cell.pass = why.empty();
+    for (size_t i = 0; i < why.size(); ++i) cell.why += (i ? "; " : "") + why[i];
+  }
+  result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+std::string TableText(const TableResult& t, const proto::EvalConfig& config) {
+  std::string o = fmt::format(
+      "morphd eval --controller {}: {} seeds x {:.0f} s per cell, randomize {}\n"
+      "pass = 100 % survival, |mean - command| <= {} and gait match >= {}\n\n",
+      config.controller(), config.seeds(), config.duration(), config.randomize() ? "on" : "off",
+      kVelocityTolerance, kMatchBar);
+  o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7}  {}\n",
+                   "robot", "gait", "case", "axis", "cmd", "survive", "mean", "err", "rms",
+                   "match", "slip", "settle", "result");
+  const char* axes[3] = {"vx", "vy", "wz"};
+  int passed = 0;
+  for (const auto& c : t.cells) {
+    o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7.2f} {:>5}/{:<2} {:>8.3f} {:>+7.3f} {:>7.3f} {:>7.3f} {:>7.3f} {:>7}  {}\n",
+                     c.robot, c.gait, c.case_name + (c.case_name == "slope" ? fmt::format("{:.0f}", c.slope_deg) : ""),
+                     axes[c.axis], c.command, c.survived, c.seeds, c.mean_velocity, c.mean_error,
+                     c.rms_error, c.gait_match, c.foot_slip,
+                     c.settle_cycles < 0 ? std::string("-") : fmt::format("{:.2f}", c.settle_cycles),
+                     c.pass ? "pass" : "FAIL: " + c.why);
+    passed += c.pass;
+  }
+  o += fmt::format("\n{}/{} cells pass; {:.0f} s simulated in {:.0f} s wall ({:.1f}x real time)\n",
+                   passed, t.cells.size(), t.sim_s, t.wall_s, t.wall_s > 0 ? t.sim_s / t.wall_s : 0.0);
+  return o;
+}
+
+std::string TableJson(const TableResult& t, const proto::EvalConfig& config) {
+  auto num = [](double v) {
+    if (std::isinf(v)) return std::string("\"inf\"");
+    if (std::isnan(v)) return std::string("null");
+    return fmt::format("{:.5g}", v);
+  };
+  std::string o = "{\n  \"controller\": \"" + config.controller() + "\",\n";
+  o += fmt::format("  \"seeds\": {}, \"duration_s\": {}, \"randomize\": {},\n", config.seeds(),
+                   config.duration(), config.randomize() ? "true" : "false");
+  o += fmt::format("  \"wall_s\": {}, \"sim_s\": {},\n  \"cells\": [\n", num(t.wall_s), num(t.sim_s));
+  for (size_t i = 0; i < t.cells.size(); ++i) {
+    const auto& c = t.cells[i];
+    o += fmt::format(
+        "    {{\"robot\": \"{}\", \"gait\": \"{}\", \"case\": \"{}\", \"axis\": {}, \"command\": {}, "
+        "\"slope_deg\": {}, \"seeds\": {}, \"survived\": {}, \"mean_velocity\": {}, "
+        "\"mean_error\": {}, \"worst_error\": {}, \"rms_error\": {}, \"gait_match\": {}, "
+        "\"gait_match_min\": {}, \"foot_slip\": {}, \"settle_cycles\": {}, \"pass\": {}, "
+        "\"why\": \"{}\"}}{}\n",
+        c.robot, c.gait, c.case_name, c.axis, num(c.command), num(c.slope_deg), c.seeds,
+        c.survived, num(c.mean_velocity), num(c.mean_error), num(c.worst_error), num(c.rms_error),
+        num(c.gait_match), num(c.gait_match_min), num(c.foot_slip), num(c.settle_cycles),
+        c.pass ? "true" : "false", c.why, i + 1 < t.cells.size() ? "," : "");
+  }
+  o += "  ]\n}\n";
+  return o;
+}
+
+}  // namespace morphd::eval

@@ -1,0 +1,54 @@
+// The evaluation table of `morphd eval`: robot x gait x case (flat, slope, lateral, yaw,
+// transition), each cell a number of randomised seeds, run in parallel worker threads with one
+// World and one controller per worker. Reused for the learned policy (pass another factory).
+// Thread-safety: EvaluateTable is called from one thread; the factory is called from workers.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "proto/expert.pb.h"
+#include "sim/eval/controller.h"
+
+namespace morphd::eval {
+
+// Makes a fresh controller for one worker thread.
+using ControllerFactory = std::function<std::unique_ptr<Controller>()>;
+// Reference gait frequency (Hz) for a robot, gait and slope (deg): the schedule the gait match
+// compares with when the controller has no clock of its own, and the settle time's cycle.
+using FrequencyFn = std::function<double(const std::string& robot, Gait gait, double slope_deg)>;
+
+struct CellResult {
+  std::string robot, gait, case_name;  // gait "sequence" for the transition case
+  int axis = 0;                // commanded axis: 0 vx, 1 vy, 2 wz
+  double command = 0;          // its value (m/s or rad/s)
+  double slope_deg = 0;
+  int seeds = 0, survived = 0;
+  double mean_velocity = 0;    // mean over seeds of the steady-part mean on `axis`
+  double mean_error = 0;       // mean_velocity - command
+  double worst_error = 0;      // largest |seed mean - command|
+  double rms_error = 0;        // mean over seeds of the per-seed RMS on `axis`
+  double gait_match = 0;       // mean over seeds
+  double gait_match_min = 0;   // worst seed
+  double foot_slip = 0;        // m/s, mean over seeds
+  double settle_cycles = -1;   // transition case: mean over seeds and changes
+  double wall_s = 0;           // s of worker time in this cell
+  bool pass = false;           // 100 % survival, |mean error| <= tolerance, match >= 0.85
+  std::string why;             // what failed, when !pass
+};
+
+struct TableResult {
+  std::vector<CellResult> cells;
+  double wall_s = 0;
+  double sim_s = 0;            // simulated seconds in total
+};
+
+TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFactory& factory,
+                          const FrequencyFn& frequency);
+
+std::string TableText(const TableResult& t, const proto::EvalConfig& config);
+std::string TableJson(const TableResult& t, const proto::EvalConfig& config);
+
+}  // namespace morphd::eval

@@ -1,0 +1,108 @@
+#include "sim/eval/runner.h"
+
+#include <gtest/gtest.h>
+
+#include "sim/world/world.h"
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::eval {
+namespace {
+
+using RunnerTest = testing::LogCheckedTest;
+
+// Holds the default posture and records what it was given.
+class Recorder : public Controller {
+ public:
+  std::string name() const override { return "recorder"; }
+  void Reset(const sim::EpisodeConfig&, const sim::SensorReading&) override { ++resets; }
+  obs::Action Act(const sim::SensorReading& r, const obs::PolicyInput& in,
+                  const Command& c) override {
+    inputs.push_back(in);
+    readings.push_back(r);
+    commands.push_back(c);
+    obs::Action a{};
+    a[0] = 0.001f * static_cast<float>(inputs.size());  // a recognisable action sequence
+    return a;
+  }
+  bool PdGains(JointArray* kp, JointArray* kd) const override {
+    if (!stiff) return false;
+    kp->fill(200.0);
+    kd->fill(4.0);
+    return true;
+  }
+  int resets = 0;
+  bool stiff = false;
+  std::vector<obs::PolicyInput> inputs;
+  std::vector<sim::SensorReading> readings;
+  std::vector<Command> commands;
+};
+
+EpisodeSpec Standing(double seconds) {
+  EpisodeSpec spec;
+  spec.world.robot = sim::LoadRobot("go1");
+  spec.duration_s = seconds;
+  CommandSegment a;
+  a.command.velocity = {0.3f, 0.f, 0.f};
+  a.command.gait = Gait::kTrot;
+  a.command.theta = GaitTheta(Gait::kTrot);
+  CommandSegment b = a;
+  b.start_s = 0.5;
+  b.command.gait = Gait::kPace;
+  b.command.theta = GaitTheta(Gait::kPace);
+  b.gait_frequency = 4;
+  spec.commands = {a, b};
+  return spec;
+}
+
+TEST_F(RunnerTest, BuildsThePolicyInputFromTheReadingsAndActions) {
+  EpisodeSpec spec = Standing(1.0);
+  sim::World world(spec.world);
+  Recorder c;
+  const EpisodeResult r = RunEpisode(world, c, spec);
+  EXPECT_EQ(c.resets, 1);
+  ASSERT_EQ(r.n_ticks, 50);
+  ASSERT_EQ(c.inputs.size(), 50u);
+  EXPECT_TRUE(r.metrics.survived);
+  EXPECT_TRUE(r.metrics.gait_match_aligned);  // the recorder has no clock of its own
+  const auto profile = ProfileVector(spec.world.robot.profile());
+  for (size_t t = 0; t < c.inputs.size(); ++t) {
+    const auto& in = c.inputs[t];
+    EXPECT_EQ(in.profile, profile);
+    EXPECT_EQ(in.command, c.commands[t].velocity);
+    EXPECT_EQ(in.gait, GaitTheta(t < 25 ? Gait::kTrot : Gait::kPace)) << t;
+    // Newest history step = this tick's reading; its last action = the previous tick's action.
+    const float* s = in.history.data() + 3 * obs::kStepDim;
+    EXPECT_EQ(s[obs::kGravity + 2], c.readings[t].step.gravity[2]);
+    EXPECT_EQ(s[obs::kJointPos + 4], c.readings[t].step.joint_pos_rel[4]);
+    EXPECT_FLOAT_EQ(s[obs::kLastAction], t == 0 ? 0.f : 0.001f * t);
+    EXPECT_FLOAT_EQ(s[obs::kPrevAction], t < 2 ? 0.f : 0.001f * (t - 1));
+  }
+  EXPECT_EQ(r.ticks[30].gait, Gait::kPace);
+  EXPECT_EQ(r.ticks[30].gait_frequency, 4);
+}
+
+TEST_F(RunnerTest, AppliesTheControllersPdGainsAndTheCallbackCanStop) {
+  EpisodeSpec spec = Standing(1.0);
+  sim::World world(spec.world);
+  Recorder soft;
+  const EpisodeResult a = RunEpisode(world, soft, spec);
+  Recorder stiff;
+  stiff.stiff = true;
+  int calls = 0;
+  const EpisodeResult b = RunEpisode(world, stiff, spec, [&](auto&&...) { return ++calls < 40; });
+  EXPECT_EQ(calls, 40);
+  EXPECT_EQ(b.n_ticks, 40);
+  // Stiffer joints hold the trunk higher (less sag) at the same targets.
+  EXPECT_GT(b.ticks.back().base_height, a.ticks[39].base_height);
+}
+
+TEST_F(RunnerTest, RefusesAnEmptyCommandList) {
+  EpisodeSpec spec = Standing(1.0);
+  spec.commands.clear();
+  sim::World world(spec.world);
+  Recorder c;
+  EXPECT_THROW(RunEpisode(world, c, spec), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace morphd::eval

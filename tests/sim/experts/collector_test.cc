@@ -1,0 +1,114 @@
+#include "sim/experts/collector.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "proto/dataset_file.h"
+#include "proto/gait.h"
+#include "proto/textproto.h"
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::experts {
+namespace {
+
+class CollectorTest : public testing::LogCheckedTest {
+ protected:
+  void SetUp() override {
+    LogCheckedTest::SetUp();
+    path_ = (std::filesystem::temp_directory_path() /
+             ("morphd_collect_test_" + std::to_string(::getpid()) + ".mdds")).string();
+    std::filesystem::remove(path_);
+  }
+  void TearDown() override {
+    std::filesystem::remove(path_);
+    LogCheckedTest::TearDown();
+  }
+  proto::CollectConfig Tiny(int samples) {
+    proto::CollectConfig c;
+    c.set_out(path_);
+    c.set_samples(samples);
+    c.set_robots("go1");
+    c.set_gaits("trot,pace");
+    c.set_workers(2);
+    c.set_episode_s(1.0);
+    c.set_progress(false);
+    c.set_chunk_samples(64);
+    return c;
+  }
+  std::string path_;
+};
+
+TEST_F(CollectorTest, WritesEvenSamplesPerGaitWithTagsAndResumes) {
+  CollectStats s = Collect(Tiny(120));
+  EXPECT_EQ(s.samples, 120u);
+  {
+    dataset::Reader r(path_);
+    const dataset::FileSummary sum = r.Validate();
+    EXPECT_EQ(sum.n_samples, 120u);
+    EXPECT_EQ((sum.counts.at({"go1", static_cast<uint32_t>(Gait::kTrot)})), 60u);
+    EXPECT_EQ((sum.counts.at({"go1", static_cast<uint32_t>(Gait::kPace)})), 60u);
+    for (const auto& x : r.ReadAll()) {
+      EXPECT_EQ(x.robot, "go1");
+      EXPECT_EQ(x.robot_index, 0u);
+      EXPECT_EQ(x.input.gait, GaitTheta(static_cast<Gait>(x.gait)));
+      EXPECT_FLOAT_EQ(x.input.profile[5], 4.8f);  // Go1 base mass, Table I
+      // One single-axis command per episode.
+      int axes = 0;
+      for (float v : x.input.command) axes += v != 0.f;
+      EXPECT_LE(axes, 1);
+      EXPECT_GE(x.slope_deg, 0.f);
+      EXPECT_LE(x.slope_deg, 16.f);
+      EXPECT_LT(x.step, 50u);
+      // The history's newest step holds the last action (the same episode's previous sample).
+      if (x.step == 0) {
+        for (int k = 0; k < obs::kActionDim; ++k)
+          EXPECT_EQ(x.input.history[3 * obs::kStepDim + obs::kLastAction + k], 0.f);
+      }
+    }
+  }
+  // Resume: a larger target appends only what is missing.
+  s = Collect(Tiny(160));
+  EXPECT_EQ(s.existing, 120u);
+  EXPECT_EQ(s.samples, 40u);
+  dataset::Reader r(path_);
+  const dataset::FileSummary sum = r.Validate();
+  EXPECT_EQ((sum.counts.at({"go1", static_cast<uint32_t>(Gait::kTrot)})), 80u);
+  EXPECT_EQ((sum.counts.at({"go1", static_cast<uint32_t>(Gait::kPace)})), 80u);
+}
+
+TEST_F(CollectorTest, ConsecutiveSamplesShareTheHistory) {
+  proto::CollectConfig c = Tiny(50);
+  c.set_gaits("trot");
+  c.set_workers(1);
+  Collect(c);
+  const auto all = dataset::Reader(path_).ReadAll();
+  ASSERT_EQ(all.size(), 50u);
+  for (size_t i = 1; i < all.size(); ++i) {
+    if (all[i].step != all[i - 1].step + 1) continue;
+    // Step t's history[0..2] is step t-1's history[1..3]; its last action is t-1's action.
+    for (int k = 0; k < 3 * obs::kStepDim; ++k)
+      ASSERT_EQ(all[i].input.history[k], all[i - 1].input.history[k + obs::kStepDim]);
+    for (int k = 0; k < obs::kActionDim; ++k)
+      ASSERT_EQ(all[i].input.history[3 * obs::kStepDim + obs::kLastAction + k], all[i - 1].action[k]);
+  }
+}
+
+TEST_F(CollectorTest, RefusesUnknownRobotsAndGaits) {
+  proto::CollectConfig c = Tiny(10);
+  c.set_robots("go1,spot");
+  EXPECT_THROW(
+      try { Collect(c); } catch (const ConfigError& e) {
+        EXPECT_THAT(e.what(), ::testing::HasSubstr("unknown robot 'spot'"));
+        throw;
+      },
+      ConfigError);
+  c.set_robots("go1");
+  c.set_gaits("trot,gallop");
+  EXPECT_THROW(Collect(c), ConfigError);
+}
+
+}  // namespace
+}  // namespace morphd::experts

@@ -1,0 +1,101 @@
+#include "sim/experts/expert_controller.h"
+
+#include <gtest/gtest.h>
+
+#include "proto/textproto.h"
+#include "sim/eval/runner.h"
+#include "sim/world/world.h"
+#include "tests/support/log_checked_test.h"
+
+namespace morphd::experts {
+namespace {
+
+using ExpertControllerTest = testing::LogCheckedTest;
+
+TEST_F(ExpertControllerTest, OverridesApplyByRobotGaitAndTerrainInOrder) {
+  proto::ExpertConfig c;
+  ParseTextProto(R"pb(
+    defaults { frequency: 3 swing_height: 0.1 }
+    bound { frequency: 5 }
+    overrides { robot: "stoch5" gait: "bound" params { frequency: 4.5 } }
+    overrides { robot: "stoch5" gait: "bound" terrain: "slope" params { frequency: 4 } }
+    overrides { robot: "" gait: "" terrain: "flat" params { swing_height: 0.2 } }
+  )pb", "test", &c);
+  EXPECT_EQ(ResolveParams(c, "go1", Gait::kTrot, 0).frequency(), 3);
+  EXPECT_EQ(ResolveParams(c, "go1", Gait::kBound, 0).frequency(), 5);
+  EXPECT_EQ(ResolveParams(c, "stoch5", Gait::kBound, 0).frequency(), 4.5);
+  EXPECT_EQ(ResolveParams(c, "stoch5", Gait::kBound, 15).frequency(), 4);
+  EXPECT_EQ(ResolveParams(c, "go1", Gait::kTrot, 0).swing_height(), 0.2);
+  EXPECT_EQ(ResolveParams(c, "go1", Gait::kTrot, 15).swing_height(), 0.1);
+}
+
+TEST_F(ExpertControllerTest, ShippedConfigSetsEveryParameterForEveryCell) {
+  const proto::ExpertConfig c = DefaultExpertConfig();
+  const auto* d = proto::ExpertGaitParams::descriptor();
+  for (const char* robot : {"go1", "stoch4", "stoch5"})
+    for (int g = 0; g < kNumGaits; ++g)
+      for (double slope : {0.0, 15.0}) {
+        const auto p = ResolveParams(c, robot, static_cast<Gait>(g), slope);
+        for (int f = 0; f < d->field_count(); ++f)
+          EXPECT_TRUE(p.GetReflection()->HasField(p, d->field(f)))
+              << robot << " " << GaitName(static_cast<Gait>(g)) << " lacks " << d->field(f)->name();
+        EXPECT_GT(p.frequency(), 0.5);
+      }
+}
+
+// Go1 trotting at 0.5 m/s on flat ground for 4 s: it must stay up, get close to the speed and
+// follow the trot schedule most of the time (the full figures are `morphd eval`'s job).
+TEST_F(ExpertControllerTest, Go1TrotsForwardOnFlatGround) {
+  eval::EpisodeSpec spec;
+  spec.world.robot = sim::LoadRobot("go1");
+  spec.duration_s = 4.0;
+  spec.metrics.steady_after_s = 2.0;
+  eval::CommandSegment seg;
+  seg.command.velocity = {0.5f, 0.f, 0.f};
+  seg.command.gait = Gait::kTrot;
+  seg.command.theta = GaitTheta(Gait::kTrot);
+  ExpertController expert;
+  sim::World world(spec.world);
+  expert.Reset(spec.world, world.reading());
+  seg.gait_frequency = expert.Frequency(Gait::kTrot);
+  spec.commands.push_back(seg);
+  const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
+  EXPECT_TRUE(r.metrics.survived) << r.fall_reason;
+  EXPECT_NEAR(r.metrics.mean_velocity[0], 0.5, 0.15);
+  EXPECT_GT(r.metrics.gait_match, 0.8);
+  EXPECT_FALSE(r.metrics.gait_match_aligned);  // measured against the expert's own clock
+  // Standing still is a different behaviour: the same controller with a zero command stays put.
+  spec.commands[0].command.velocity = {0.f, 0.f, 0.f};
+  const eval::EpisodeResult still = eval::RunEpisode(world, expert, spec);
+  EXPECT_TRUE(still.metrics.survived);
+  EXPECT_LT(std::abs(still.metrics.mean_velocity[0]), 0.1);
+}
+
+TEST_F(ExpertControllerTest, ActionsAreFiniteAndWithinJointLimits) {
+  sim::EpisodeConfig cfg;
+  cfg.robot = sim::LoadRobot("stoch5");
+  cfg.slope_deg = 15;
+  sim::World world(cfg);
+  ExpertController expert;
+  expert.Reset(cfg, world.reading());
+  const JointArray q0 = DefaultJointAngles(cfg.robot), lo = JointLower(cfg.robot),
+                   hi = JointUpper(cfg.robot);
+  eval::Command cmd;
+  cmd.velocity = {0.5f, 0.f, 0.f};
+  cmd.gait = Gait::kBound;
+  cmd.theta = GaitTheta(Gait::kBound);
+  obs::PolicyInput in;
+  sim::SensorReading r = world.reading();
+  for (int i = 0; i < 50; ++i) {
+    const obs::Action a = expert.Act(r, in, cmd);
+    for (int j = 0; j < kNumJoints; ++j) {
+      ASSERT_TRUE(std::isfinite(a[j]));
+      EXPECT_GE(q0[j] + a[j], lo[j] - 1e-5);
+      EXPECT_LE(q0[j] + a[j], hi[j] + 1e-5);
+    }
+    r = world.Step(a);
+  }
+}
+
+}  // namespace
+}  // namespace morphd::experts
