@@ -32,7 +32,10 @@ class ServeProcess {
     std::remove(port_file_.c_str());
     std::vector<std::string> args = {MORPHD_BIN, "serve", "--tcp_port=0", "--udp_port=0",
                                      "--metrics_port=0", "--port_file", port_file_,
-                                     "--log.level=error"};
+                                     "--log.level=error",
+                                     // A protocol test, not a timing one: a loaded CI machine
+                                     // must not turn answers into DEADLINE_EXCEEDED.
+                                     "--scheduler.deadline_ms=1000"};
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
