@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,16 @@ struct Verb {
   std::string summary;  // one line for `morphd --help`
   std::function<int(const std::vector<std::string>& args)> run;
 };
+
+// "go1,,stoch5" -> {"go1", "stoch5"}: the comma lists of flags like --robots and --gaits.
+inline std::vector<std::string> SplitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
 
 inline bool WantsHelp(const std::vector<std::string>& args) {
   for (const auto& a : args)

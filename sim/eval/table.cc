@@ -1,3 +1,4 @@
+#include "proto/cli.h"
 #include "sim/eval/table.h"
 
 #include <algorithm>
@@ -17,14 +18,7 @@
 namespace morphd::eval {
 namespace {
 
-std::vector<std::string> Split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
+std::vector<std::string> Split(const std::string& s) { return cli::SplitList(s); }
 
 constexpr double kVelocityTolerance = 0.1;  // m/s (rad/s for yaw): |mean - command|
 constexpr double kMatchBar = 0.85;

@@ -1,3 +1,4 @@
+#include "proto/cli.h"
 #include "sim/experts/collector.h"
 
 #include <algorithm>
@@ -19,14 +20,7 @@
 namespace morphd::experts {
 namespace {
 
-std::vector<std::string> Split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
+std::vector<std::string> Split(const std::string& s) { return cli::SplitList(s); }
 
 uint64_t Mix(uint64_t x) {  // splitmix64
   x += 0x9E3779B97F4A7C15ull;
