@@ -9,9 +9,14 @@ if(TARGET morphd_sim_world)
     SOURCES runner.cc table.cc
     DEPS morphd::eval_metrics morphd::sim_world morphd::proto Eigen3::Eigen Threads::Threads
   )
+  # The learned policy as a controller (models/ inference only, never the trainer).
+  morphd_library(eval_policy
+    SOURCES policy_controller.cc
+    DEPS morphd::eval morphd::models morphd::proto
+  )
   morphd_library(eval_cli
     SOURCES cli.cc
-    DEPS morphd::eval morphd::experts morphd::proto
+    DEPS morphd::eval morphd::eval_policy morphd::experts morphd::proto
   )
   set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::eval_cli)
 endif()

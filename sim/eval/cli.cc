@@ -49,6 +49,16 @@ bool ParseArgs(const std::vector<std::string>& args, google::protobuf::Message* 
   return true;
 }
 
+template <typename Config>
+PolicyControllerOptions PolicyOptions(const Config& c) {
+  PolicyControllerOptions o;
+  o.model_path = c.model();
+  o.sampler = SamplerFromName(c.sampler());
+  o.steps = c.steps();
+  o.eta = static_cast<float>(c.eta());
+  return o;
+}
+
 bool WriteFile(const std::string& path, const std::string& text) {
   std::ofstream f(path);
   f << text;
@@ -65,7 +75,8 @@ int RunEval(const std::vector<std::string>& args) {
   }
   if (!ParseArgs(args, &config, "eval")) return 2;
   try {
-    const auto factory = MakeControllerFactory(config.controller(), config.expert_config());
+    const auto factory =
+        MakeControllerFactory(config.controller(), config.expert_config(), PolicyOptions(config));
     const TableResult t = EvaluateTable(config, factory, MakeFrequencyFn(config.expert_config()));
     std::printf("%s", TableText(t, config).c_str());
     if (!config.json().empty()) {
@@ -116,7 +127,8 @@ int RunPlot(const std::vector<std::string>& args) {
       start += config.switch_s();
     }
     if (spec.commands.empty()) throw ConfigError("--gaits is empty");
-    auto controller = MakeControllerFactory(config.controller(), config.expert_config())();
+    auto controller = MakeControllerFactory(config.controller(), config.expert_config(),
+                                            PolicyOptions(config))();
     sim::World world(spec.world);
     const EpisodeResult r = RunEpisode(world, *controller, spec);
     const auto& m = r.metrics;
@@ -140,12 +152,17 @@ int RunPlot(const std::vector<std::string>& args) {
 
 }  // namespace
 
-ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config) {
+ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config,
+                                        const PolicyControllerOptions& policy) {
   if (name == "expert") {
     const proto::ExpertConfig c = LoadExpertConfig(expert_config);
     return [c] { return std::make_unique<experts::ExpertController>(c); };
   }
-  throw ConfigError("--controller: unknown controller '" + name + "' (known: expert)");
+  if (name == "policy") {
+    auto loaded = LoadPolicyForEval(policy);
+    return [loaded, policy] { return std::make_unique<PolicyController>(loaded, policy); };
+  }
+  throw ConfigError("--controller: unknown controller '" + name + "' (known: expert, policy)");
 }
 
 FrequencyFn MakeFrequencyFn(const std::string& expert_config) {

@@ -6,15 +6,18 @@
 #include <vector>
 
 #include "proto/cli.h"
+#include "sim/eval/policy_controller.h"
 #include "sim/eval/table.h"
 
 namespace morphd::eval {
 
 std::vector<cli::Verb> EvalVerbs();
 
-// Controllers by name for eval and plot: "expert" (with an optional ExpertConfig text file).
-// Throws ConfigError for an unknown name. Other modules add theirs here.
-ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config);
+// Controllers by name for eval and plot: "expert" (with an optional ExpertConfig text file) or
+// "policy" (the model file in `policy`, loaded once and shared by the episodes). Throws
+// ConfigError for an unknown name, a missing or bad model file, or a bad sampler choice.
+ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config,
+                                        const PolicyControllerOptions& policy = {});
 FrequencyFn MakeFrequencyFn(const std::string& expert_config);
 
 }  // namespace morphd::eval

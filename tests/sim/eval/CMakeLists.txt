@@ -6,3 +6,8 @@ if(TARGET morphd_eval)
     SOURCES runner_test.cc
     DEPS morphd::eval GTest::gtest_main)
 endif()
+if(TARGET morphd_eval_policy)
+  morphd_test(eval_policy_test
+    SOURCES policy_controller_test.cc
+    DEPS morphd::eval_policy morphd::eval_cli morphd::trainer GTest::gmock GTest::gtest_main)
+endif()
