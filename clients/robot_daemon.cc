@@ -52,7 +52,14 @@ void RobotDaemon::StatusLine(double t) {
       state_.rpy[1], l.sent, l.received, l.bad_packets);
 }
 
-int RobotDaemon::Run(double first_state_timeout_s) {
+void RobotDaemon::SetCommand(double vx, double vy, double wz, const std::string& gait) {
+  const auto g = GaitFromName(gait);
+  if (!g) throw ConfigError("gait must be trot, pronk, bound or pace, got '" + gait + "'");
+  input_.command = {static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(wz)};
+  input_.gait = GaitTheta(*g);
+}
+
+bool RobotDaemon::Begin(double first_state_timeout_s) {
   auto logger = log::Get("robot");
   backend_->Start();
   session_->Start();
@@ -64,42 +71,63 @@ int RobotDaemon::Run(double first_state_timeout_s) {
                     backend_->name(), first_state_timeout_s);
       session_->Stop();
       backend_->Stop();
-      return 1;
+      return false;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   logger->info("{} robot state received; control loop at {} Hz", backend_->name(),
                config_.control_hz());
+  return true;
+}
+
+void RobotDaemon::Tick(double answer_deadline_s, double safety_now_s) {
+  const bool have = backend_->ReadState(&state_);
+  SafetyInput in;
+  in.state_ok = have;
+  in.q = state_.q;
+  in.roll = state_.rpy[0];
+  in.pitch = state_.rpy[1];
+  if (have) {
+    step_.gravity = ProjectedGravity(state_.quaternion);
+    for (int j = 0; j < kNumJoints; ++j) {
+      step_.joint_vel[j] = static_cast<float>(state_.dq[j]);
+      step_.joint_pos_rel[j] = static_cast<float>(state_.q[j] - default_[j]);
+    }
+    history_.Push(step_);
+    history_.Write(input_.history);
+  }
+  std::optional<obs::Action> answer;
+  asked_ = have && safety_.state() != SafetyState::kStopped;
+  if (asked_) answer = session_->Exchange(input_, answer_deadline_s);
+  const double now = safety_now_s >= 0 ? safety_now_s : MonotonicSeconds();
+  const JointCommand& cmd = safety_.Step(now, in, answer ? &*answer : nullptr);
+  backend_->WriteCommand(cmd);
+  if (have) history_.RecordAction(safety_.applied_action());
+  ++ticks_;
+}
+
+void RobotDaemon::End() {
+  // Leave the motors soft: zero stiffness, damping on, for a few inner-loop periods.
+  JointCommand soft = safety_.command();
+  soft.kp.fill(0);
+  soft.damping = true;
+  backend_->WriteCommand(soft);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  session_->Stop();
+  backend_->Stop();
+}
+
+int RobotDaemon::Run(double first_state_timeout_s) {
+  auto logger = log::Get("robot");
+  if (!Begin(first_state_timeout_s)) return 1;
   const double period = 1.0 / config_.control_hz();
   const double deadline = std::min(config_.session().answer_deadline_s(), 0.9 * period);
   double next = MonotonicSeconds();
   const double start = next;
   double next_status = start + config_.status_every_s();
-  obs::StepState step;
   while (!stop_ && (config_.duration_s() <= 0 || next - start < config_.duration_s())) {
     const double tick = next;
-    const bool have = backend_->ReadState(&state_);
-    SafetyInput in;
-    in.state_ok = have;
-    in.q = state_.q;
-    in.roll = state_.rpy[0];
-    in.pitch = state_.rpy[1];
-    if (have) {
-      step.gravity = ProjectedGravity(state_.quaternion);
-      for (int j = 0; j < kNumJoints; ++j) {
-        step.joint_vel[j] = static_cast<float>(state_.dq[j]);
-        step.joint_pos_rel[j] = static_cast<float>(state_.q[j] - default_[j]);
-      }
-      history_.Push(step);
-      history_.Write(input_.history);
-    }
-    std::optional<obs::Action> answer;
-    if (have && safety_.state() != SafetyState::kStopped)
-      answer = session_->Exchange(input_, tick + deadline);
-    const JointCommand& cmd = safety_.Step(MonotonicSeconds(), in, answer ? &*answer : nullptr);
-    backend_->WriteCommand(cmd);
-    if (have) history_.RecordAction(safety_.applied_action());
-    ++ticks_;
+    Tick(tick + deadline);
     const double now = MonotonicSeconds();
     if (config_.status_every_s() > 0 && now >= next_status) {
       StatusLine(now - start);
@@ -111,15 +139,8 @@ int RobotDaemon::Run(double first_state_timeout_s) {
     const double sleep = next - MonotonicSeconds();
     if (sleep > 0) std::this_thread::sleep_for(std::chrono::duration<double>(sleep));
   }
-  // Leave the motors soft: zero stiffness, damping on, for a few inner-loop periods.
-  JointCommand soft = safety_.command();
-  soft.kp.fill(0);
-  soft.damping = true;
-  backend_->WriteCommand(soft);
-  std::this_thread::sleep_for(std::chrono::milliseconds(50));
   StatusLine(MonotonicSeconds() - start);
-  session_->Stop();
-  backend_->Stop();
+  End();
   logger->info("stopped after {} ticks (worst tick overrun {:.1f} ms)", ticks_, 1e3 * max_overrun_s_);
   return 0;
 }

@@ -33,6 +33,23 @@ class RobotDaemon {
   int Run(double first_state_timeout_s = 5.0);
   void RequestStop() { stop_ = true; }
 
+  // The same loop for a caller that owns the clock (sim/farm/ drives many daemons, in real
+  // time or in lockstep with a simulated world). Run() is Begin(), Tick() per period, End().
+  // Begin: starts the backend and the session, waits for the robot's first state; false (both
+  // stopped again) when none came within `first_state_timeout_s` or on RequestStop().
+  bool Begin(double first_state_timeout_s = 5.0);
+  // One control tick: read the state, build the observation, exchange it, waiting for the
+  // answer until monotonic `answer_deadline_s`, pass it through safety at time `safety_now_s`
+  // (< 0: the monotonic clock after the exchange), write the command, record the action.
+  void Tick(double answer_deadline_s, double safety_now_s = -1);
+  // Leaves the motors soft (zero stiffness, damping) and stops the session and the backend.
+  void End();
+  // Changes the velocity command (trunk frame: m/s, m/s, rad/s) and the gait from the next
+  // tick on. Throws ConfigError for an unknown gait name.
+  void SetCommand(double vx, double vy, double wz, const std::string& gait);
+  // Whether the last Tick() called the server (false: no state, or stopped after a tilt).
+  bool asked() const { return asked_; }
+
   const SafetyController& safety() const { return safety_; }
   uint64_t ticks() const { return ticks_; }
   double max_tick_overrun_s() const { return max_overrun_s_; }
@@ -51,6 +68,8 @@ class RobotDaemon {
   std::atomic<bool> stop_{false};
   uint64_t ticks_ = 0;
   double max_overrun_s_ = 0;
+  bool asked_ = false;
+  obs::StepState step_;
   RobotState state_;
 };
 

@@ -38,6 +38,26 @@ struct SessionCounters {
   uint64_t garbage = 0;        // datagrams dropped: bad envelope, MAC, payload, wrong sequence
 };
 
+// A hook on the data plane for fault injection and measurement (sim/farm/). Every method is
+// called on the Exchange thread, inside Exchange(); implementations must not block.
+class ExchangeObserver {
+ public:
+  enum class Fault {
+    kNone,          // send the observation
+    kDrop,          // lose it on the way out; Exchange still waits out its deadline
+    kDropFailFast,  // lose it and return at once (lockstep simulation: nobody waits for it)
+  };
+  virtual ~ExchangeObserver() = default;
+  // Before observation `sequence` of session `session_id` is sent, at monotonic `now_s`.
+  virtual Fault BeforeSend(uint64_t session_id, uint64_t sequence, double now_s) = 0;
+  // For each authenticated answer of the current session (to this tick's observation or to an
+  // older one), at monotonic `now_s`. Return false to lose it (as on the network). `*delay_s`
+  // (0 on entry) delays when the answer is seen: one seen after the deadline is late.
+  // `status` is the proto::ActionStatus value.
+  virtual bool OnAnswer(uint64_t session_id, uint64_t sequence, int status, double now_s,
+                        double* delay_s) = 0;
+};
+
 class ClientSession {
  public:
   // `robot` supplies the profile and name for the Hello. Throws ConfigError on a bad config
@@ -53,6 +73,12 @@ class ClientSession {
   // error status, garbage). Non-finite targets are returned as they came: the safety layer
   // (clients/safety.h) is the one place that judges them.
   std::optional<obs::Action> Exchange(const obs::PolicyInput& input, double deadline_s);
+
+  // Installs (or with null removes) the data-plane hook; borrowed, must outlive the session's
+  // use. Call before Start(), or from the Exchange thread.
+  void SetObserver(ExchangeObserver* observer) { observer_ = observer; }
+  // Sequence number of the last observation Exchange() built (0 before the first).
+  uint64_t last_sequence() const { return sequence_; }
 
   bool connected() const { return active_.load(); }
   int server_index() const { return server_index_.load(); }  // -1 when none
@@ -84,6 +110,7 @@ class ClientSession {
   SessionCounters counters_;   // guarded by mu_
   // Data plane state, owned by the Exchange thread.
   UdpSocket udp_;
+  ExchangeObserver* observer_ = nullptr;
   uint64_t seen_generation_ = 0;
   uint64_t sequence_ = 0;
   std::string out_, payload_;

@@ -5,6 +5,7 @@
 #include <sstream>
 #include <string>
 
+#include "sim/farm/farm_cli.h"
 #include "sim/farm/loadgen.h"
 
 namespace morphd::farm {
@@ -100,7 +101,9 @@ int RunLoadgen(const std::vector<std::string>& argv) {
 
 std::vector<cli::Verb> FarmVerbs() {
   return {{"loadgen", "open-loop load of N virtual robots against a server; --sweep finds the knee",
-           RunLoadgen}};
+           RunLoadgen},
+          {"farm", "simulated robots through the real daemon against a server (latency, faults)",
+           RunFarmVerb}};
 }
 
 }  // namespace morphd::farm

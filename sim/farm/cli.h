@@ -9,7 +9,7 @@
 
 namespace morphd::farm {
 
-std::vector<cli::Verb> FarmVerbs();    // loadgen
+std::vector<cli::Verb> FarmVerbs();    // loadgen, farm
 std::vector<cli::Verb> FarmBenches();  // server
 
 }  // namespace morphd::farm

@@ -1,0 +1,824 @@
+#include "sim/farm/farm.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "clients/backend.h"
+#include "clients/robot_daemon.h"
+#include "clients/session.h"
+#include "clients/udp_socket.h"
+#include "proto/cli.h"
+#include "proto/gait.h"
+#include "proto/logging.h"
+#include "proto/robot.h"
+#include "proto/textproto.h"
+#include "server/cli.h"
+#include "server/scheduler.h"
+#include "server/server.h"
+#include "sim/farm/farm_world.h"
+
+namespace morphd::farm {
+namespace {
+
+using clients::MonotonicSeconds;
+
+void SleepUntil(double t) {
+  const double left = t - MonotonicSeconds();
+  if (left > 0) std::this_thread::sleep_for(std::chrono::duration<double>(left));
+}
+
+// Seeded faults and the per-observation bookkeeping, on the daemon thread (ExchangeObserver).
+class Exchanges : public clients::ExchangeObserver {
+ public:
+  Exchanges(const proto::FarmFaults& f, bool lockstep, uint64_t seed)
+      : faults_(f), lockstep_(lockstep), rng_(seed) {
+    // One exchange is lost with probability `loss`: in real time split over both directions.
+    p_dir_ = lockstep ? f.loss() : 1.0 - std::sqrt(1.0 - f.loss());
+  }
+  // Before each daemon tick: the tick's intended time, and forget the last send.
+  void BeginTick(double t) {
+    tick_time_ = t;
+    sent_this_tick_ = false;
+  }
+
+  Fault BeforeSend(uint64_t session, uint64_t seq, double) override {
+    last_key_ = {session, seq};
+    sent_this_tick_ = true;
+    Entry& e = pending_[last_key_];
+    e = Entry{};
+    e.intended_s = tick_time_;
+    if (p_dir_ > 0 && U() < p_dir_) {
+      e.dropped = true;
+      ++dropped_out_;
+      return lockstep_ ? Fault::kDropFailFast : Fault::kDrop;
+    }
+    return Fault::kNone;
+  }
+  bool OnAnswer(uint64_t session, uint64_t seq, int status, double now, double* delay) override {
+    auto it = pending_.find({session, seq});
+    if (it == pending_.end() || it->second.answered) return true;  // not ours to judge
+    if (!lockstep_ && p_dir_ > 0 && U() < p_dir_) {
+      ++dropped_back_;
+      return false;
+    }
+    double d = 0;
+    if (faults_.delay_ms() > 0 || faults_.jitter_ms() > 0)
+      d = 1e-3 * (faults_.delay_ms() + faults_.jitter_ms() * U());
+    *delay = d;
+    it->second.answered = true;
+    it->second.answer_s = now + d;
+    it->second.status = status;
+    if (it->second.resolved_lost_pending) late_answers_.push_back(it->first);
+    return true;
+  }
+
+  struct Entry {
+    double intended_s = 0;
+    bool dropped = false;
+    bool answered = false;
+    bool resolved_lost_pending = false;  // the tick ended without it: a late answer resolves it
+    double answer_s = 0;
+    int status = 0;
+  };
+  using Key = std::pair<uint64_t, uint64_t>;
+  std::map<Key, Entry> pending_;
+  std::vector<Key> late_answers_;  // answers to earlier ticks that came since the last look
+  bool sent_this_tick_ = false;    // BeforeSend was called in this tick
+  Key last_key_{0, 0};             // and for this observation
+  uint64_t dropped_out_ = 0, dropped_back_ = 0;
+
+ private:
+  double U() { return std::uniform_real_distribution<double>(0.0, 1.0)(rng_); }
+  proto::FarmFaults faults_;
+  bool lockstep_;
+  std::mt19937_64 rng_;
+  double p_dir_ = 0;
+  double tick_time_ = 0;
+};
+
+struct Segment {
+  double start_s;
+  double vx, vy, wz;
+  std::string gait;
+  Gait g;
+  double frequency;
+};
+
+// One simulated robot with its daemon and session.
+struct FarmRobot {
+  FarmRobotReport report;
+  proto::RobotDescription desc;
+  proto::RobotDaemonConfig daemon_config;
+  std::vector<Segment> commands;
+  std::unique_ptr<FarmWorld> world;  // also the daemon's backend
+  std::unique_ptr<clients::ClientSession> session;
+  std::unique_ptr<Exchanges> exchanges;
+  std::unique_ptr<clients::RobotDaemon> daemon;
+  double phase_s = 0;          // realtime: offset of the daemon's ticks
+  LatencyHistogram world_lag, tick_lag;  // us
+  // 50 Hz log state
+  double clock = 0;  // reference gait clock in [0, 1)
+  Eigen::Vector3d start_pos = Eigen::Vector3d::Zero();  // (3) m, world, at the first tick
+  size_t segment = 0;
+};
+
+proto::FarmConfig Normalised(const proto::FarmConfig& in) {
+  proto::FarmConfig c = in;
+  if (c.group_size() == 0) {
+    for (const auto& item : cli::SplitList(c.robots())) {
+      const auto eq = item.find('=');
+      auto* g = c.add_group();
+      g->set_robot(item.substr(0, eq));
+      if (eq != std::string::npos) {
+        try {
+          size_t used = 0;
+          const int n = std::stoi(item.substr(eq + 1), &used);
+          if (used != item.size() - eq - 1) throw std::invalid_argument("trailing");
+          g->set_count(n);
+        } catch (const std::exception&) {
+          throw ConfigError("robots: '" + item + "' is not name=count");
+        }
+      }
+    }
+  }
+  if (c.command_size() == 0) c.add_command();
+  return c;
+}
+
+std::vector<Segment> Segments(const google::protobuf::RepeatedPtrField<proto::FarmCommand>& cs,
+                              const std::string& where) {
+  std::vector<Segment> out;
+  double last = -1;
+  for (const auto& c : cs) {
+    const auto g = GaitFromName(c.gait());
+    if (!g) throw ConfigError(where + ".gait must be trot, pronk, bound or pace, got '" + c.gait() + "'");
+    if (!(c.start_s() >= 0) || c.start_s() < last)
+      throw ConfigError(where + ".start_s must be >= 0 and ascending");
+    if (!std::isfinite(c.vx()) || !std::isfinite(c.vy()) || !std::isfinite(c.wz()))
+      throw ConfigError(where + ": vx, vy and wz must be finite");
+    if (!(c.gait_frequency_hz() > 0)) throw ConfigError(where + ".gait_frequency_hz must be > 0");
+    last = c.start_s();
+    out.push_back({c.start_s(), c.vx(), c.vy(), c.wz(), c.gait(), *g, c.gait_frequency_hz()});
+  }
+  if (out.empty() || out.front().start_s > 0) {
+    Segment s{0, 0, 0, 0, "trot", Gait::kTrot, 3.0};
+    out.insert(out.begin(), s);
+  }
+  return out;
+}
+
+double ControlPeriod(const proto::FarmConfig& c) { return 1.0 / c.daemon().control_hz(); }
+
+// The 50 Hz log entry of this tick (the state the daemon reads now).
+void LogTick(FarmRobot& r, double dt) {
+  const Segment& cs = r.commands[r.segment];
+  eval::TickRecord t;
+  t.command = {float(cs.vx), float(cs.vy), float(cs.wz)};
+  t.gait = cs.g;
+  t.theta = GaitTheta(cs.g);
+  t.gait_frequency = cs.frequency;
+  t.clock = r.clock;
+  std::string why;
+  if (r.world->FillTick(&t, dt, &why)) {
+    if (r.report.falls++ == 0) r.report.fall_reason = why;
+    log::Get("farm")->info("{} fell at t={:.2f}s: {}", r.report.name, t.time, why);
+  }
+  if (r.report.log.empty()) r.start_pos = t.base_pos;
+  r.report.log.push_back(t);
+  r.clock += dt * cs.frequency;
+  r.clock -= std::floor(r.clock);
+}
+
+// Moves to the command segment for simulated time `t` and tells the daemon.
+void UpdateCommand(FarmRobot& r, double t) {
+  size_t s = r.segment;
+  while (s + 1 < r.commands.size() && r.commands[s + 1].start_s <= t) ++s;
+  if (s != r.segment || r.report.log.empty()) {
+    r.segment = s;
+    const Segment& c = r.commands[s];
+    r.daemon->SetCommand(c.vx, c.vy, c.wz, c.gait);
+  }
+}
+
+// Classifies this tick's exchange (and answers to earlier ticks that came late).
+void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, double deadline_s,
+             bool lockstep) {
+  auto& rep = r.report;
+  auto& ex = *r.exchanges;
+  const auto sc = r.session->counters();
+  ++rep.ticks;
+  if (!r.daemon->asked()) {
+    ++rep.not_asked;
+  } else if (!ex.sent_this_tick_ || sc.sent == sent_before) {
+    // No session (nothing to send to), or the socket refused the datagram.
+    ++rep.no_session;
+    if (ex.sent_this_tick_) ex.pending_.erase(ex.last_key_);
+  } else {
+    ++rep.sent;
+    auto it = ex.pending_.find(ex.last_key_);
+    if (it == ex.pending_.end()) {
+      // Cannot happen (BeforeSend made it and only Account erases); count it lost if it does.
+      ++rep.lost;
+      rep.rtt.RecordMissing();
+    } else {
+      auto& e = it->second;
+      // Real time: in time is what the daemon's session accepted before its deadline (the
+      // clock read after the receive may be a little later on a loaded machine). Lockstep:
+      // the session waited up to lockstep_wait_s, so the deadline is judged here.
+      const bool used = sc.answered > answered_before;
+      const double rtt = e.answer_s - e.intended_s;
+      if (used && (!lockstep || rtt <= deadline_s + 1e-9)) {
+        ++rep.answered;
+        rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, rtt) * 1e6));
+        ex.pending_.erase(it);
+      } else if (e.answered) {  // after the deadline (or lockstep: slower than it), or refused
+        ++rep.late;
+        const bool refused = e.status != proto::ACTION_OK && e.status != proto::ACTION_DEGRADED;
+        if (refused) {
+          ++rep.refused;
+          rep.rtt.RecordMissing();
+        } else {
+          rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, rtt) * 1e6));
+        }
+        ex.pending_.erase(it);
+      } else {
+        e.resolved_lost_pending = true;  // lost unless an answer still comes
+      }
+    }
+  }
+  // Answers to earlier ticks: late after all.
+  for (const auto& k : ex.late_answers_) {
+    auto it = ex.pending_.find(k);
+    if (it == ex.pending_.end()) continue;
+    ++rep.late;
+    rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, it->second.answer_s - it->second.intended_s) * 1e6));
+    ex.pending_.erase(it);
+  }
+  ex.late_answers_.clear();
+  // Forget entries long resolved as lost-pending: 2 s of ticks is far beyond any answer.
+  if (ex.pending_.size() > 256) {
+    for (auto i = ex.pending_.begin(); i != ex.pending_.end();) {
+      if (i->second.resolved_lost_pending && i->second.intended_s < MonotonicSeconds() - 2.0 &&
+          !i->second.answered) {
+        ++rep.lost;
+        rep.rtt.RecordMissing();
+        i = ex.pending_.erase(i);
+      } else {
+        ++i;
+      }
+    }
+  }
+}
+
+void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double intended,
+                double deadline_s, bool lockstep) {
+  UpdateCommand(r, r.world->sim_time());
+  const auto sc = r.session->counters();
+  r.exchanges->BeginTick(intended);
+  r.daemon->Tick(wait_until, safety_now);
+  Account(r, sc.answered, sc.sent, deadline_s, lockstep);
+}
+
+void RunLockstep(FarmRobot& r, const proto::FarmConfig& c, double t0, const std::atomic<bool>& stop) {
+  const double period = ControlPeriod(c);
+  const int inner = static_cast<int>(std::lround(period / c.world_step_s()));
+  const long ticks = std::lround(c.duration_s() / period);
+  const double deadline = r.daemon_config.session().answer_deadline_s();
+  for (long k = 0; k < ticks && !stop; ++k) {
+    if (c.lockstep_max_speed() > 0) SleepUntil(t0 + k * period / c.lockstep_max_speed());
+    const double t_sim = r.world->sim_time();
+    const double now = MonotonicSeconds();
+    LogTick(r, period);
+    DaemonTick(r, now + c.lockstep_wait_s(), t_sim, now, deadline, true);
+    for (int i = 0; i < inner; ++i) r.world->Step();
+  }
+}
+
+void RunRealtimeWorld(FarmRobot& r, const proto::FarmConfig& c, double t0, const std::atomic<bool>& stop) {
+  const double dt = c.world_step_s();
+  const long steps = std::lround(c.duration_s() / dt);
+  for (long k = 1; k <= steps && !stop; ++k) {
+    const double due = t0 + k * dt;  // the step that ends at sim time k*dt
+    SleepUntil(due - dt);
+    r.world->Step();
+    const double lag = MonotonicSeconds() - due;
+    r.world_lag.Record(static_cast<uint64_t>(std::max(0.0, lag) * 1e6));
+  }
+}
+
+void RunRealtimeDaemon(FarmRobot& r, const proto::FarmConfig& c, double t0, const std::atomic<bool>& stop) {
+  const double period = ControlPeriod(c);
+  const double deadline = std::min(r.daemon_config.session().answer_deadline_s(), 0.9 * period);
+  const long ticks = std::lround((c.duration_s() - r.phase_s) / period);
+  for (long k = 0; k < ticks && !stop; ++k) {
+    const double tick = t0 + r.phase_s + k * period;
+    SleepUntil(tick);
+    const double start = MonotonicSeconds();
+    r.tick_lag.Record(static_cast<uint64_t>(std::max(0.0, start - tick) * 1e6));
+    LogTick(r, period);
+    // A tick that starts late still has its deadline from the intended time (it is late).
+    DaemonTick(r, std::max(tick + deadline, start), -1, tick, deadline, false);
+  }
+}
+
+// The in-process server and its restart.
+class InProcessServer {
+ public:
+  InProcessServer(const proto::ServeConfig& config) : config_(config) {
+    std::string path;
+    policy_ = server::LoadServePolicy(config_, &path);
+    trained_ = !path.empty();
+    const auto o = server::ResolveSampleOptions(config_.scheduler(), *policy_);
+    sampler_ = (o.kind == models::SamplerKind::kDdpm ? "ddpm" : "ddim") + std::to_string(o.steps);
+    server_ = std::make_unique<server::Server>(config_, policy_);
+    server_->Start();
+    // Restarts come back on the same ports, so robots reconnect to the address they know.
+    config_.set_tcp_port(server_->tcp_port());
+    config_.set_udp_port(server_->udp_port());
+  }
+  ~InProcessServer() { Stop(); }
+  void Stop() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (server_) server_->Shutdown();
+    server_.reset();
+  }
+  // Starts it again; retries the bind for up to 2 s (the old sockets may linger).
+  void Restart() {
+    std::string last;
+    for (int i = 0; i < 40; ++i) {
+      try {
+        auto s = std::make_unique<server::Server>(config_, policy_);
+        s->Start();
+        std::lock_guard<std::mutex> lock(mu_);
+        server_ = std::move(s);
+        return;
+      } catch (const std::exception& e) {
+        last = e.what();
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+    }
+    throw std::runtime_error("the in-process server did not come back: " + last);
+  }
+  uint16_t tcp_port() const { return static_cast<uint16_t>(config_.tcp_port()); }
+  std::string identity() const { return policy_->identity(); }
+  bool trained() const { return trained_; }
+  const std::string& sampler() const { return sampler_; }
+
+ private:
+  proto::ServeConfig config_;
+  std::shared_ptr<const models::Policy> policy_;
+  std::unique_ptr<server::Server> server_;
+  std::mutex mu_;
+  bool trained_ = false;
+  std::string sampler_;
+};
+
+double Q(const LatencyHistogram& h, double q) { return h.QuantileUs(q) / 1000.0; }
+
+}  // namespace
+
+void ValidateFarmConfig(const proto::FarmConfig& in) {
+  const proto::FarmConfig c = Normalised(in);
+  if (c.clock() != "realtime" && c.clock() != "lockstep")
+    throw ConfigError("clock must be realtime or lockstep, got '" + c.clock() + "'");
+  if (!(c.duration_s() > 0 && c.duration_s() <= 24 * 3600)) throw ConfigError("duration_s must be in (0, 86400]");
+  const double hz = c.daemon().control_hz();
+  if (!(hz > 0 && hz <= 1000)) throw ConfigError("daemon.control_hz must be in (0, 1000]");
+  const double period = 1.0 / hz;
+  const double ws = c.world_step_s();
+  const double n = ws / 0.0005, m = period / ws;
+  if (!(ws >= 0.0005 && ws <= period) || std::abs(n - std::round(n)) > 1e-6 ||
+      std::abs(m - std::round(m)) > 1e-6)
+    throw ConfigError("world_step_s must be a multiple of 0.0005 s that divides the control period");
+  if (!(c.lockstep_wait_s() > 0)) throw ConfigError("lockstep_wait_s must be > 0");
+  if (!(c.lockstep_max_speed() >= 0)) throw ConfigError("lockstep_max_speed must be >= 0");
+  if (!(c.daemon().session().answer_deadline_s() > 0))
+    throw ConfigError("daemon.session.answer_deadline_s must be > 0");
+  const auto& f = c.faults();
+  if (!(f.loss() >= 0 && f.loss() < 1)) throw ConfigError("faults.loss must be in [0, 1)");
+  if (!(f.delay_ms() >= 0) || !(f.jitter_ms() >= 0))
+    throw ConfigError("faults.delay_ms and faults.jitter_ms must be >= 0");
+  if (f.restart_at_s() >= 0 && !c.serve())
+    throw ConfigError("faults.restart_at_s needs serve = true (the farm restarts its own server)");
+  if (!(f.restart_down_s() >= 0)) throw ConfigError("faults.restart_down_s must be >= 0");
+  if (!c.serve() && (c.tcp_port() == 0 || c.tcp_port() > 65535) &&
+      c.daemon().session().server_size() == 0)
+    throw ConfigError("tcp_port must be in [1, 65535]");
+  int total = 0;
+  for (int i = 0; i < c.group_size(); ++i) {
+    const auto& g = c.group(i);
+    const std::string where = "group[" + std::to_string(i) + "]";
+    bool known = false;
+    for (const auto& name : FarmRobotNames()) known = known || name == g.robot();
+    if (!known) throw ConfigError(where + ".robot must be go1, stoch4 or stoch5, got '" + g.robot() + "'");
+    if (g.count() < 0) throw ConfigError(where + ".count must be >= 0");
+    if (!(std::abs(g.slope_deg()) < 45)) throw ConfigError(where + ".slope_deg must be in (-45, 45)");
+    Segments(g.command_size() ? g.command() : c.command(), where + ".command");
+    total += g.count();
+  }
+  if (total < 1 || total > 512) throw ConfigError("the farm needs 1 to 512 robots, got " + std::to_string(total));
+}
+
+FarmReport RunFarm(const proto::FarmConfig& in) {
+  ValidateFarmConfig(in);
+  const proto::FarmConfig c = Normalised(in);
+  auto logger = log::Get("farm");
+  const bool lockstep = c.clock() == "lockstep";
+  FarmReport report;
+  report.clock = c.clock();
+  report.duration_s = c.duration_s();
+  report.faults = c.faults();
+  const double period = ControlPeriod(c);
+  report.deadline_ms = 1e3 * (lockstep ? c.daemon().session().answer_deadline_s()
+                                       : std::min(c.daemon().session().answer_deadline_s(), 0.9 * period));
+
+  // The server.
+  std::unique_ptr<InProcessServer> srv;
+  std::string host = c.host();
+  uint32_t port = c.tcp_port();
+  if (c.serve()) {
+    proto::ServeConfig sc = c.server();
+    if (!sc.has_bind_address()) sc.set_bind_address("127.0.0.1");
+    if (!sc.has_tcp_port()) sc.set_tcp_port(0);
+    if (!sc.has_udp_port()) sc.set_udp_port(0);
+    if (!sc.has_metrics_port()) sc.set_metrics_port(-1);
+    if (!sc.has_max_sessions()) sc.set_max_sessions(1024);
+    sc.set_credential(c.daemon().session().credential());
+    srv = std::make_unique<InProcessServer>(sc);
+    host = "127.0.0.1";
+    port = srv->tcp_port();
+    report.server = "in-process 127.0.0.1:" + std::to_string(port);
+    report.model = srv->identity();
+    report.trained_model = srv->trained();
+    report.sampler = srv->sampler();
+    if (!srv->trained())
+      logger->info("the in-process server runs an UNTRAINED random policy (no model file found): "
+                   "latency and counters are real, walking metrics are not a policy's");
+  } else {
+    report.server = c.daemon().session().server_size()
+                        ? c.daemon().session().server(0).host() + ":" +
+                              std::to_string(c.daemon().session().server(0).tcp_port())
+                        : host + ":" + std::to_string(port);
+  }
+
+  // The robots.
+  std::vector<std::unique_ptr<FarmRobot>> robots;
+  std::mt19937_64 phase_rng(c.seed() * 7919 + 3);
+  std::map<std::string, int> per_kind;
+  for (const auto& g : c.group()) {
+    const proto::RobotDescription desc = LoadFarmRobot(g.robot());
+    const auto segments = Segments(g.command_size() ? g.command() : c.command(), "command");
+    for (int i = 0; i < g.count(); ++i) {
+      auto r = std::make_unique<FarmRobot>();
+      const int index = static_cast<int>(robots.size());
+      r->report.robot = g.robot();
+      r->report.name = g.robot() + "#" + std::to_string(per_kind[g.robot()]++);
+      r->desc = desc;
+      r->commands = segments;
+      r->world = std::make_unique<FarmWorld>(desc, g.slope_deg(), g.randomize(),
+                                             c.seed() * 1000003ull + index, c.world_step_s(),
+                                             r->report.name);
+      proto::RobotDaemonConfig dc = c.daemon();
+      dc.set_robot(g.robot() == "go1" ? "go1" : "stoch5");
+      dc.set_status_every_s(0);
+      dc.set_duration_s(0);
+      if (dc.session().server_size() == 0 || c.serve()) {
+        dc.mutable_session()->clear_server();
+        auto* e = dc.mutable_session()->add_server();
+        e->set_host(host);
+        e->set_tcp_port(port);
+      }
+      r->daemon_config = dc;
+      r->session = std::make_unique<clients::ClientSession>(dc.session(), desc);
+      r->exchanges = std::make_unique<Exchanges>(c.faults(), lockstep, c.seed() * 104729ull + index);
+      r->session->SetObserver(r->exchanges.get());
+      r->daemon = std::make_unique<clients::RobotDaemon>(dc, desc, r->world.get(), r->session.get());
+      r->phase_s = lockstep ? 0 : std::uniform_real_distribution<double>(0, period)(phase_rng);
+      robots.push_back(std::move(r));
+    }
+  }
+  logger->info("farm: {} robots, {} clock, {:.1f} s, server {}", robots.size(), c.clock(),
+               c.duration_s(), report.server);
+
+  // Sessions first: every robot opens its session before the clock starts.
+  for (auto& r : robots)
+    if (!r->daemon->Begin(2.0)) throw std::runtime_error(r->report.name + ": no state from its world");
+  const double open_until = MonotonicSeconds() + 3.0;
+  for (auto& r : robots)
+    while (!r->session->connected() && MonotonicSeconds() < open_until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  for (auto& r : robots)
+    if (!r->session->connected())
+      logger->warn("{}: no session yet after 3 s; starting anyway", r->report.name);
+
+  std::atomic<bool> stop{false};
+  const double t0 = MonotonicSeconds() + 0.05;
+  std::vector<std::thread> threads;
+  for (auto& r : robots) {
+    FarmRobot* p = r.get();
+    if (lockstep) {
+      threads.emplace_back([p, &c, t0, &stop] { RunLockstep(*p, c, t0, stop); });
+    } else {
+      threads.emplace_back([p, &c, t0, &stop] { RunRealtimeWorld(*p, c, t0, stop); });
+      threads.emplace_back([p, &c, t0, &stop] { RunRealtimeDaemon(*p, c, t0, stop); });
+    }
+  }
+  // The restart, on wall time into the run.
+  std::string restart_error;
+  if (srv && c.faults().restart_at_s() >= 0 && c.faults().restart_at_s() < c.duration_s()) {
+    SleepUntil(t0 + c.faults().restart_at_s());
+    const double down_at = MonotonicSeconds();
+    logger->info("farm: stopping the server at t={:.2f}s (restart in {:.2f} s)", down_at - t0,
+                 c.faults().restart_down_s());
+    srv->Stop();
+    SleepUntil(down_at + c.faults().restart_down_s());
+    try {
+      srv->Restart();
+      ++report.server_restarts;
+      report.restart_at_s = down_at - t0;
+      report.restart_down_s = MonotonicSeconds() - down_at;
+      logger->info("farm: server back at t={:.2f}s", MonotonicSeconds() - t0);
+    } catch (const std::exception& e) {
+      restart_error = e.what();
+      logger->error("farm: {}", restart_error);
+    }
+  }
+  for (auto& t : threads) t.join();
+  report.wall_s = MonotonicSeconds() - t0;
+  // Answers still in flight get a moment to arrive, then the sessions close.
+  for (auto& r : robots) r->daemon->End();
+
+  // Reports.
+  for (auto& r : robots) {
+    FarmRobotReport& rep = r->report;
+    for (auto& kv : r->exchanges->pending_) {
+      if (kv.second.answered) {  // came after its tick was over: late
+        ++rep.late;
+        rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, kv.second.answer_s - kv.second.intended_s) * 1e6));
+      } else {
+        ++rep.lost;
+        rep.rtt.RecordMissing();
+      }
+    }
+    r->exchanges->pending_.clear();
+    rep.fault_dropped_out = r->exchanges->dropped_out_;
+    rep.fault_dropped_back = r->exchanges->dropped_back_;
+    const auto sc = r->session->counters();
+    rep.session_answered = sc.answered;
+    rep.session_sent = sc.sent;
+    rep.sessions = sc.sessions;
+    const auto& s = r->daemon->safety().counters();
+    rep.holds = s.entered[static_cast<int>(clients::SafetyState::kHold)];
+    rep.crouches = s.entered[static_cast<int>(clients::SafetyState::kRampToSafe)];
+    rep.resumes = s.entered[static_cast<int>(clients::SafetyState::kBlendBack)];
+    rep.tilt_stops = s.entered[static_cast<int>(clients::SafetyState::kStopped)];
+    rep.rejected_actions = s.rejected_actions;
+    rep.clamped_joints = s.clamped_joints;
+    rep.rate_limited_joints = s.rate_limited_joints;
+    rep.active_ticks = s.ticks_in[static_cast<int>(clients::SafetyState::kActive)];
+    eval::MetricsOptions mo;
+    mo.steady_after_s = c.steady_after_s();
+    rep.metrics = eval::ComputeMetrics(rep.log, mo);
+    if (!rep.log.empty()) {
+      const Eigen::Vector3d d = rep.log.back().base_pos - r->start_pos;
+      rep.distance_m = std::hypot(d.x(), d.y());
+    }
+    rep.sim_time_s = r->world->sim_time();
+    if (!lockstep) {
+      rep.world_lag_p99_ms = Q(r->world_lag, 0.99);
+      rep.world_lag_max_ms = r->world_lag.max_us() / 1000.0;
+      rep.tick_lag_p99_ms = Q(r->tick_lag, 0.99);
+    }
+    report.rtt.Merge(rep.rtt);
+    report.ticks += rep.ticks;
+    report.sent += rep.sent;
+    report.answered += rep.answered;
+    report.late += rep.late;
+    report.lost += rep.lost;
+    report.no_session += rep.no_session;
+    report.holds += rep.holds;
+    report.crouches += rep.crouches;
+    report.resumes += rep.resumes;
+    report.tilt_stops += rep.tilt_stops;
+    report.falls += rep.falls;
+    report.robots.push_back(std::move(rep));
+  }
+  if (!lockstep) {
+    bool kept = true;
+    for (const auto& r : report.robots)
+      kept = kept && r.world_lag_p99_ms < 1e3 * period && r.sim_time_s >= 0.98 * std::min(report.wall_s, c.duration_s());
+    report.kept_real_time = kept && report.miss_fraction() < 0.01;
+  }
+  if (!restart_error.empty()) throw std::runtime_error(restart_error);
+  return report;
+}
+
+namespace {
+
+std::string Num(double v) {
+  if (!std::isfinite(v) || v >= LatencyHistogram::kMissingUs / 1000.0) return "null";
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+std::string Str(const std::string& s) {
+  std::string o = "\"";
+  for (char ch : s) {
+    if (ch == '"' || ch == '\\') o += '\\';
+    if (static_cast<unsigned char>(ch) < 0x20) continue;
+    o += ch;
+  }
+  return o + "\"";
+}
+
+std::string LatencyJson(const LatencyHistogram& h) {
+  std::ostringstream os;
+  os << "{\"p50_ms\": " << Num(Q(h, 0.5)) << ", \"p90_ms\": " << Num(Q(h, 0.9))
+     << ", \"p99_ms\": " << Num(Q(h, 0.99)) << ", \"p99_9_ms\": " << Num(Q(h, 0.999))
+     << ", \"max_ms\": " << Num(h.missing() ? 1e300 : h.max_us() / 1000.0)
+     << ", \"max_measured_ms\": " << Num(h.max_us() / 1000.0) << ", \"mean_measured_ms\": "
+     << Num(h.mean_us() / 1000.0) << ", \"count\": " << h.count() << ", \"never_answered\": "
+     << h.missing() << "}";
+  return os.str();
+}
+
+}  // namespace
+
+std::string FarmJson(const FarmReport& r) {
+  std::ostringstream os;
+  os << "{\"farm\": {\"clock\": " << Str(r.clock) << ", \"duration_s\": " << r.duration_s
+     << ", \"wall_s\": " << Num(r.wall_s) << ", \"robots\": " << r.robots.size()
+     << ", \"deadline_ms\": " << r.deadline_ms << ", \"server\": " << Str(r.server)
+     << ", \"model\": " << Str(r.model) << ", \"trained_model\": " << (r.trained_model ? "true" : "false")
+     << ", \"sampler\": " << Str(r.sampler) << ", \"cpus\": " << std::thread::hardware_concurrency()
+     << ", \"faults\": {\"loss\": " << r.faults.loss() << ", \"delay_ms\": " << r.faults.delay_ms()
+     << ", \"jitter_ms\": " << r.faults.jitter_ms() << ", \"restart_at_s\": " << Num(r.restart_at_s)
+     << ", \"restart_down_s\": " << Num(r.restart_down_s) << ", \"server_restarts\": "
+     << r.server_restarts << "}},\n \"overall\": {\"ticks\": " << r.ticks << ", \"sent\": " << r.sent
+     << ", \"answered\": " << r.answered << ", \"late\": " << r.late << ", \"lost\": " << r.lost
+     << ", \"no_session\": " << r.no_session << ", \"miss_fraction\": " << Num(r.miss_fraction())
+     << ", \"holds\": " << r.holds << ", \"crouches\": " << r.crouches << ", \"resumes\": "
+     << r.resumes << ", \"tilt_stops\": " << r.tilt_stops << ", \"falls\": " << r.falls
+     << ", \"kept_real_time\": " << (r.clock == "realtime" ? (r.kept_real_time ? "true" : "false") : "null")
+     << ", \"rtt\": " << LatencyJson(r.rtt) << "},\n \"per_robot\": [";
+  for (size_t i = 0; i < r.robots.size(); ++i) {
+    const auto& b = r.robots[i];
+    const auto& m = b.metrics;
+    os << (i ? ",\n  " : "\n  ") << "{\"name\": " << Str(b.name) << ", \"robot\": " << Str(b.robot)
+       << ", \"ticks\": " << b.ticks << ", \"sent\": " << b.sent << ", \"answered\": " << b.answered
+       << ", \"late\": " << b.late << ", \"refused\": " << b.refused << ", \"lost\": " << b.lost
+       << ", \"no_session\": " << b.no_session << ", \"not_asked\": " << b.not_asked
+       << ", \"fault_dropped_out\": " << b.fault_dropped_out << ", \"fault_dropped_back\": "
+       << b.fault_dropped_back << ", \"session_sent\": " << b.session_sent
+       << ", \"session_answered\": " << b.session_answered << ", \"sessions\": " << b.sessions
+       << ", \"rtt\": " << LatencyJson(b.rtt) << ", \"holds\": " << b.holds
+       << ", \"crouches\": " << b.crouches << ", \"resumes\": " << b.resumes
+       << ", \"tilt_stops\": " << b.tilt_stops << ", \"rejected_actions\": " << b.rejected_actions
+       << ", \"clamped_joints\": " << b.clamped_joints << ", \"rate_limited_joints\": "
+       << b.rate_limited_joints << ", \"active_ticks\": " << b.active_ticks
+       << ", \"falls\": " << b.falls << ", \"fall_reason\": " << Str(b.fall_reason)
+       << ", \"survived\": " << (m.survived ? "true" : "false") << ", \"distance_m\": "
+       << Num(b.distance_m) << ", \"tracking\": {\"steady_ticks\": " << m.n_steady_ticks
+       << ", \"mean_command\": [" << Num(m.mean_command[0]) << ", " << Num(m.mean_command[1]) << ", "
+       << Num(m.mean_command[2]) << "], \"mean_velocity\": [" << Num(m.mean_velocity[0]) << ", "
+       << Num(m.mean_velocity[1]) << ", " << Num(m.mean_velocity[2]) << "], \"rms_error\": ["
+       << Num(m.rms_error[0]) << ", " << Num(m.rms_error[1]) << ", " << Num(m.rms_error[2])
+       << "], \"gait_match\": " << Num(m.gait_match) << "}, \"sim_time_s\": " << Num(b.sim_time_s)
+       << ", \"world_lag_p99_ms\": " << Num(b.world_lag_p99_ms) << ", \"world_lag_max_ms\": "
+       << Num(b.world_lag_max_ms) << ", \"tick_lag_p99_ms\": " << Num(b.tick_lag_p99_ms) << "}";
+  }
+  os << "]}\n";
+  return os.str();
+}
+
+std::string FarmSummary(const FarmReport& r) {
+  std::ostringstream os;
+  char line[512];
+  auto ms = [](double v) { return v >= LatencyHistogram::kMissingUs / 1000.0 ? 99999.0 : v; };
+  std::snprintf(line, sizeof line,
+                "farm: %zu robots, %s clock, %.1f s (wall %.1f s), deadline %.1f ms, server %s, "
+                "model %s%s %s\n",
+                r.robots.size(), r.clock.c_str(), r.duration_s, r.wall_s, r.deadline_ms,
+                r.server.c_str(), r.model.empty() ? "(external)" : r.model.c_str(),
+                r.model.empty() ? "" : (r.trained_model ? " (trained)" : " (UNTRAINED random)"),
+                r.sampler.c_str());
+  os << line;
+  if (r.faults.loss() > 0 || r.faults.delay_ms() > 0 || r.faults.jitter_ms() > 0 || r.server_restarts) {
+    std::snprintf(line, sizeof line,
+                  "faults: loss %.1f %%, delay %.1f ms + jitter %.1f ms, server restarts %d "
+                  "(at %.2f s, down %.2f s)\n",
+                  100 * r.faults.loss(), r.faults.delay_ms(), r.faults.jitter_ms(),
+                  r.server_restarts, r.restart_at_s, r.restart_down_s);
+    os << line;
+  }
+  std::snprintf(line, sizeof line, "%-10s %6s %6s %6s %5s %5s %5s %7s %7s %7s %7s %5s %5s %5s %5s %6s %6s %5s %6s\n",
+                "robot", "sent", "answ", "late", "lost", "nose", "sess", "p50ms", "p99ms",
+                "p99.9", "maxms", "hold", "crch", "resm", "stop", "vx_err", "gait", "fall", "wlag99");
+  os << line;
+  auto row = [&](const std::string& name, const LatencyHistogram& h, uint64_t sent, uint64_t ans,
+                 uint64_t late, uint64_t lost, uint64_t nose, uint64_t sess, uint64_t hold,
+                 uint64_t crch, uint64_t resm, uint64_t stop, double vxe, double gait, int fall,
+                 double wlag) {
+    std::snprintf(line, sizeof line,
+                  "%-10s %6llu %6llu %6llu %5llu %5llu %5llu %7.2f %7.2f %7.2f %7.2f %5llu %5llu %5llu %5llu %6.3f %6.2f %5d %6.2f\n",
+                  name.c_str(), (unsigned long long)sent, (unsigned long long)ans,
+                  (unsigned long long)late, (unsigned long long)lost, (unsigned long long)nose,
+                  (unsigned long long)sess, ms(Q(h, 0.5)), ms(Q(h, 0.99)), ms(Q(h, 0.999)),
+                  h.missing() ? 99999.0 : h.max_us() / 1000.0, (unsigned long long)hold,
+                  (unsigned long long)crch, (unsigned long long)resm, (unsigned long long)stop, vxe,
+                  gait, fall, wlag);
+    os << line;
+  };
+  for (const auto& b : r.robots)
+    row(b.name, b.rtt, b.sent, b.answered, b.late, b.lost, b.no_session, b.sessions, b.holds,
+        b.crouches, b.resumes, b.tilt_stops, b.metrics.rms_error[0], b.metrics.gait_match,
+        b.falls, b.world_lag_p99_ms);
+  double vxe = 0, gait = 0, wlag = 0;
+  uint64_t sess = 0;
+  for (const auto& b : r.robots) {
+    vxe += b.metrics.rms_error[0] / r.robots.size();
+    gait += b.metrics.gait_match / r.robots.size();
+    wlag = std::max(wlag, b.world_lag_p99_ms);
+    sess += b.sessions;
+  }
+  row("ALL", r.rtt, r.sent, r.answered, r.late, r.lost, r.no_session, sess, r.holds, r.crouches,
+      r.resumes, r.tilt_stops, vxe, gait, static_cast<int>(r.falls), wlag);
+  std::snprintf(line, sizeof line,
+                "misses %.3f %% of sent (late %llu + lost %llu)%s; (p.. columns: 99999 = among the never-answered)\n",
+                100 * r.miss_fraction(), (unsigned long long)r.late, (unsigned long long)r.lost,
+                r.clock == "realtime" ? (r.kept_real_time ? "; kept real time: yes" : "; kept real time: NO") : "");
+  os << line;
+  return os.str();
+}
+
+std::string LatencySvg(const FarmReport& r) {
+  // Percentile plot: x = -log10(1 - q) (0 = p0, 1 = p90, 2 = p99, 3 = p99.9, 4 = p99.99),
+  // y = round trip in ms on a log scale; one line overall and one per robot kind.
+  const double W = 720, H = 420, L = 70, R = 150, T = 40, B = 50;
+  const double pw = W - L - R, ph = H - T - B;
+  const double ymin = 0.05, ymax = std::max(100.0, 2 * r.deadline_ms);
+  auto X = [&](double q) { return L + pw * std::min(4.0, -std::log10(std::max(1e-4, 1 - q))) / 4.0; };
+  auto Y = [&](double v) {
+    v = std::clamp(v, ymin, ymax);
+    return T + ph * (1 - (std::log10(v) - std::log10(ymin)) / (std::log10(ymax) - std::log10(ymin)));
+  };
+  std::ostringstream os;
+  os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
+     << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "round trip from the intended send time: %zu robots, %s, %s", r.robots.size(),
+                r.clock.c_str(), r.sampler.empty() ? "external server" : r.sampler.c_str());
+  os << "<text x=\"" << L << "\" y=\"20\" font-size=\"14\">" << buf << "</text>\n";
+  const char* xl[] = {"0%", "90%", "99%", "99.9%", "99.99%"};
+  for (int i = 0; i <= 4; ++i) {
+    const double x = L + pw * i / 4.0;
+    os << "<line x1=\"" << x << "\" y1=\"" << T << "\" x2=\"" << x << "\" y2=\"" << T + ph
+       << "\" stroke=\"#ddd\"/><text x=\"" << x - 15 << "\" y=\"" << T + ph + 18 << "\">" << xl[i] << "</text>\n";
+  }
+  for (double v : {0.1, 1.0, 10.0, 100.0, 1000.0}) {
+    if (v < ymin || v > ymax) continue;
+    os << "<line x1=\"" << L << "\" y1=\"" << Y(v) << "\" x2=\"" << L + pw << "\" y2=\"" << Y(v)
+       << "\" stroke=\"#ddd\"/><text x=\"" << L - 45 << "\" y=\"" << Y(v) + 4 << "\">" << v << " ms</text>\n";
+  }
+  os << "<text x=\"" << L + pw / 2 - 40 << "\" y=\"" << H - 10 << "\">percentile</text>\n";
+  os << "<line x1=\"" << L << "\" y1=\"" << Y(r.deadline_ms) << "\" x2=\"" << L + pw << "\" y2=\""
+     << Y(r.deadline_ms) << "\" stroke=\"#c00\" stroke-dasharray=\"6,4\"/><text x=\"" << L + pw + 5
+     << "\" y=\"" << Y(r.deadline_ms) + 4 << "\" fill=\"#c00\">deadline</text>\n";
+  auto curve = [&](const LatencyHistogram& h, const char* colour, const std::string& label, int row) {
+    if (h.count() == 0) return;
+    os << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"2\" points=\"";
+    for (int i = 0; i <= 200; ++i) {
+      const double q = 1 - std::pow(10.0, -4.0 * i / 200.0);
+      os << X(q) << "," << Y(h.QuantileUs(q) / 1000.0) << " ";
+    }
+    os << "\"/>\n<text x=\"" << L + pw + 5 << "\" y=\"" << T + 15 + 16 * row << "\" fill=\"" << colour
+       << "\">" << label << "</text>\n";
+  };
+  curve(r.rtt, "black", "all", 0);
+  const char* colours[] = {"#d62728", "#2ca02c", "#1f77b4", "#9467bd"};
+  int row = 1;
+  for (const std::string kind : {"go1", "stoch4", "stoch5"}) {
+    LatencyHistogram h;
+    for (const auto& b : r.robots)
+      if (b.robot == kind) h.Merge(b.rtt);
+    if (h.count()) curve(h, colours[row - 1], kind, row);
+    ++row;
+  }
+  os << "<text x=\"" << L + pw + 5 << "\" y=\"" << T + ph << "\" font-size=\"10\">top edge:</text><text x=\""
+     << L + pw + 5 << "\" y=\"" << T + ph + 12 << "\" font-size=\"10\">never answered</text>\n</svg>\n";
+  return os.str();
+}
+
+}  // namespace morphd::farm

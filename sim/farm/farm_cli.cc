@@ -1,0 +1,89 @@
+#include "sim/farm/farm_cli.h"
+
+#include <cstdio>
+#include <fstream>
+
+#include "proto/cli.h"
+#include "proto/farm.pb.h"
+#include "proto/logging.h"
+#include "proto/textproto.h"
+#include "sim/eval/plot.h"
+#include "sim/farm/farm.h"
+
+namespace morphd::farm {
+namespace {
+
+bool WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream f(path);
+  f << text;
+  f.close();
+  if (!f) std::fprintf(stderr, "morphd farm: cannot write %s\n", path.c_str());
+  return static_cast<bool>(f);
+}
+
+}  // namespace
+
+int RunFarmVerb(const std::vector<std::string>& argv) {
+  proto::FarmConfig config;
+  if (cli::WantsHelp(argv)) {
+    std::printf(
+        "usage: morphd farm [--config farm.txtpb] [--robots go1=4,stoch4=2,stoch5=2]\n"
+        "       [--clock realtime|lockstep] [--duration_s 10] [--faults.loss 0.2]\n"
+        "       [--faults.restart_at_s 4] [--json out.json] [--plots PREFIX] [--dotted.flags]\n"
+        "  Simulated Go1 / Stoch 4 / Stoch 5 robots, each through the real robot daemon (safety\n"
+        "  watchdog, observation history, its own session and UDP socket), against a policy\n"
+        "  server run in this process (default; restartable with --faults.restart_at_s) or at\n"
+        "  --serve=false --host H --tcp_port P. Reports per robot and overall: round trip\n"
+        "  p50/p90/p99/p99.9/max from the tick's intended time, sent = answered + late + lost,\n"
+        "  watchdog holds / crouches / resumes, velocity tracking, gait match, falls. realtime:\n"
+        "  worlds step on the wall clock; lockstep: each world waits for its robot's answer\n"
+        "  (reproducible, for CI). Example config: sim/farm/configs/mixed.txtpb.\n\n%s",
+        DescribeFlags(config).c_str());
+    return 0;
+  }
+  std::vector<std::string> args;
+  std::string config_path;
+  for (size_t i = 0; i < argv.size(); ++i) {
+    if (argv[i] == "--config" && i + 1 < argv.size()) config_path = argv[++i];
+    else if (argv[i].rfind("--config=", 0) == 0) config_path = argv[i].substr(9);
+    else args.push_back(argv[i]);
+  }
+  try {
+    if (!config_path.empty()) LoadTextProtoFile(config_path, &config);
+    const auto rest = ApplyFlagOverrides(&config, args);
+    if (!rest.empty()) throw ConfigError("unexpected argument '" + rest.front() + "' (see --help)");
+    if (!config.log().has_level()) config.mutable_log()->set_level("warn");
+    log::Setup(config.log());
+    ValidateFarmConfig(config);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd farm: %s\n", e.what());
+    return 2;
+  }
+  FarmReport report;
+  try {
+    report = RunFarm(config);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd farm: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd farm: %s\n", e.what());
+    return 1;
+  }
+  if (config.summary()) std::fputs(FarmSummary(report).c_str(), stdout);
+  bool ok = true;
+  if (config.json() == "-") std::fputs(FarmJson(report).c_str(), stdout);
+  else if (!config.json().empty()) ok = WriteFile(config.json(), FarmJson(report)) && ok;
+  if (!config.plots().empty()) {
+    ok = WriteFile(config.plots() + "_latency.svg", LatencySvg(report)) && ok;
+    for (const auto& r : report.robots) {
+      std::string file = r.name;
+      for (char& ch : file)
+        if (ch == '#') ch = '_';
+      ok = WriteFile(config.plots() + "_tracking_" + file + ".svg",
+                     eval::VelocitySvg(r.log, "farm " + r.name + " (" + report.clock + ")")) && ok;
+    }
+  }
+  return ok ? 0 : 1;
+}
+
+}  // namespace morphd::farm

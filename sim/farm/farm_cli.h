@@ -1,0 +1,12 @@
+// `morphd farm`: runs sim/farm/farm.h from a text-format FarmConfig (--config) and
+// --dotted.flags; prints the human summary, writes JSON (--json) and SVG plots (--plots).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace morphd::farm {
+
+int RunFarmVerb(const std::vector<std::string>& args);
+
+}  // namespace morphd::farm
