@@ -35,7 +35,32 @@ constexpr const char* kDefaultConfig = R"pb(
   overrides { robot: "stoch5" gait: "trot" params { frequency: 2.5 } }
   overrides { robot: "stoch5" gait: "" params { lateral_foothold_gain: 0.13 } }
   overrides { robot: "stoch5" gait: "bound" terrain: "slope" params { frequency: 4.1 } }
-  overrides { robot: "" gait: "pronk" terrain: "slope" params { slope_shift: 1.5 } }
+  # Uphill pronk (random search over the three robots, 2 seeds x 8 s; confirmed on 4 x 10 s:
+  # Go1 match 0.79 -> 0.88, Stoch 5 0.75 -> 0.89): a larger downhill foot shift, the nose held
+  # 2.5 degrees below the slope, a lower swing that ends below the nominal height, a faster
+  # velocity integral. Stoch 4 got its own search (0.60 -> 0.78, still short of 0.85).
+  overrides { robot: "" gait: "pronk" terrain: "slope" params {
+    frequency: 4.125 slope_shift: 1.943 pitch_offset: 0.044 swing_height: 0.0818
+    push_start: 0.392 pitch_rate_gain: 0.0297 velocity_integral_gain: 3.17 foothold_gain: 0.0506
+    touchdown_depth: 0.0443 } }
+  # Pronk's push is a jump: its flight time needs about the same take-off speed whatever the
+  # size, so the fraction of L shrinks on the longer legs (0.04 m on every robot).
+  overrides { robot: "stoch4" gait: "pronk" params { push: 0.06 } }
+  overrides { robot: "stoch5" gait: "pronk" params { push: 0.06 } }
+  overrides { robot: "stoch4" gait: "pronk" terrain: "slope" params {
+    frequency: 4.206 slope_shift: 1.554 pitch_rate_gain: 0.005 foothold_gain: 0.091
+    kp_scale: 0.908 push: 0.066 lead: 0.026 } }
+  # Flat bound: stiffer joints so the stance pair follows its 0.1 s sweep (2-seed screens:
+  # vx 0.35 -> 0.50 on Go1, 0.21 -> 0.50 on Stoch 5); Go1 also needs more push to turn.
+  overrides { robot: "" gait: "bound" terrain: "flat" params { kp_scale: 1.5 } }
+  overrides { robot: "go1" gait: "bound" terrain: "flat" params { push: 0.06 } }
+  # Uphill pace on the two Stoch robots (random search, 2 seeds x 8 s, confirmed on 5 x 12 s):
+  # more downhill foot shift against the nose-up moment of the uphill ground force, roll-rate
+  # damping, a lower swing.
+  overrides { robot: "stoch4" gait: "pace" terrain: "slope" params {
+    frequency: 5.26 slope_shift: 1.47 swing_height: 0.119 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
+  overrides { robot: "stoch5" gait: "pace" terrain: "slope" params {
+    frequency: 5.26 slope_shift: 1.47 swing_height: 0.119 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
 )pb";
 
 void MergeParams(const proto::ExpertGaitParams& from, proto::ExpertGaitParams* to) {
