@@ -33,17 +33,20 @@ int RunLoadgen(const std::vector<std::string>& argv) {
     std::printf(
         "usage: morphd loadgen --tcp_port P [--host 127.0.0.1] [--credential C] [--robots N]\n"
         "       [--seconds S] [--rate_hz 50] [--usable_ms 10] [--deadline_ms D] [--seed K]\n"
-        "       [--sweep 10,20,40,...] [--p99_ms 10] [--max_miss 0.001] [--json out.json]\n"
+        "       [--sweep 10,20,40,...] [--p99_ms 10] [--max_miss 0.001] [--patience 2]\n"
+        "       [--json out.json]\n"
         "  N virtual robots (no physics) with Go1 / Stoch 4 / Stoch 5 profiles open sessions on a\n"
         "  running `morphd serve` and send synthetic observations open loop on a fixed schedule\n"
         "  with a random phase each; latency is measured from the intended send time (no\n"
         "  coordinated omission). --sweep runs each robot count in turn, prints the latency-vs-\n"
-        "  robots curve and the knee (largest count with p99 <= --p99_ms and misses < --max_miss).\n");
+        "  robots curve and the knee (largest count with p99 <= --p99_ms and misses < --max_miss);\n"
+        "  it stops after --patience failing counts in a row (a loaded machine fails some by noise).\n");
     return 0;
   }
   LoadgenConfig c;
   CapacityCriteria crit;
   std::string sweep, json;
+  int patience = 2;
   try {
     for (size_t i = 0; i < argv.size(); ++i) {
       const std::string& a = argv[i];
@@ -65,6 +68,7 @@ int RunLoadgen(const std::vector<std::string>& argv) {
       else if (a == "--p99_ms") crit.p99_ms = std::stod(v);
       else if (a == "--max_miss") crit.max_miss_fraction = std::stod(v);
       else if (a == "--json") json = v;
+      else if (a == "--patience") patience = std::stoi(v);
       else {
         std::fprintf(stderr, "morphd loadgen: unknown flag %s (see --help)\n", a.c_str());
         return 2;
@@ -74,6 +78,10 @@ int RunLoadgen(const std::vector<std::string>& argv) {
     std::fprintf(stderr, "morphd loadgen: a flag value does not parse (see --help)\n");
     return 2;
   }
+  if (patience < 1) {
+    std::fprintf(stderr, "morphd loadgen: --patience must be >= 1\n");
+    return 2;
+  }
   if (c.robots < 1 || c.rate_hz <= 0 || c.seconds <= 0) {
     std::fprintf(stderr, "morphd loadgen: --robots, --rate_hz and --seconds must be positive\n");
     return 2;
@@ -81,14 +89,18 @@ int RunLoadgen(const std::vector<std::string>& argv) {
   const std::vector<int> counts = sweep.empty() ? std::vector<int>{c.robots} : ParseList(sweep);
   std::printf("%7s %9s %9s %9s %9s %8s %9s %7s %7s\n", "robots", "p50_ms", "p90_ms", "p99_ms",
               "p99.9_ms", "miss_%", "degr_%", "batch", "steps");
-  const auto points = Sweep(c, counts, crit, sweep.empty() ? 1 : 2, PrintRow, nullptr);
+  const auto points = Sweep(c, counts, crit, sweep.empty() ? 1 : patience, PrintRow, nullptr);
   const int knee = Knee(points, crit);
+  const int knee_strict = Knee(points, crit, /*strict=*/true);
   if (!sweep.empty())
-    std::printf("knee: %d robots (p99 <= %.1f ms, misses < %.2f %%)\n", knee, crit.p99_ms,
-                100 * crit.max_miss_fraction);
+    std::printf("knee: %d robots (p99 <= %.1f ms, misses < %.2f %%); strict (every smaller count "
+                "passed too): %d\n", knee, crit.p99_ms, 100 * crit.max_miss_fraction, knee_strict);
   if (!json.empty()) {
     std::ofstream f(json);
-    f << "{\"knee_robots\": " << knee << ", \"points\": [";
+    f << "{\"knee_robots\": " << knee << ", \"knee_robots_strict\": " << knee_strict
+      << ", \"p99_ms\": " << crit.p99_ms << ", \"max_miss_fraction\": " << crit.max_miss_fraction
+      << ", \"usable_ms\": " << c.usable_ms << ", \"seconds_per_point\": " << c.seconds
+      << ", \"points\": [";
     for (size_t i = 0; i < points.size(); ++i) f << (i ? ", " : "") << PointJson(points[i]);
     f << "]}\n";
   }

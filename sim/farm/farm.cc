@@ -126,6 +126,7 @@ struct FarmRobot {
   std::unique_ptr<clients::RobotDaemon> daemon;
   double phase_s = 0;          // realtime: offset of the daemon's ticks
   LatencyHistogram world_lag, tick_lag;  // us
+  clients::SafetyState last_state = clients::SafetyState::kStandUp;  // after the last tick
   // 50 Hz log state
   double clock = 0;  // reference gait clock in [0, 1)
   Eigen::Vector3d start_pos = Eigen::Vector3d::Zero();  // (3) m, world, at the first tick
@@ -287,6 +288,12 @@ void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double inten
   r.exchanges->BeginTick(intended);
   r.daemon->Tick(wait_until, safety_now);
   Account(r, sc.answered, sc.sent, deadline_s, lockstep);
+  // A resume: blending back to the policy after a crouch (not the blend-in after standing up).
+  const auto state = r.daemon->safety().state();
+  if (state == clients::SafetyState::kBlendBack &&
+      (r.last_state == clients::SafetyState::kRampToSafe || r.last_state == clients::SafetyState::kSafe))
+    ++r.report.resumes;
+  r.last_state = state;
 }
 
 void RunLockstep(FarmRobot& r, const proto::FarmConfig& c, double t0, const std::atomic<bool>& stop) {
@@ -580,7 +587,6 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
     const auto& s = r->daemon->safety().counters();
     rep.holds = s.entered[static_cast<int>(clients::SafetyState::kHold)];
     rep.crouches = s.entered[static_cast<int>(clients::SafetyState::kRampToSafe)];
-    rep.resumes = s.entered[static_cast<int>(clients::SafetyState::kBlendBack)];
     rep.tilt_stops = s.entered[static_cast<int>(clients::SafetyState::kStopped)];
     rep.rejected_actions = s.rejected_actions;
     rep.clamped_joints = s.clamped_joints;
@@ -768,10 +774,14 @@ std::string LatencySvg(const FarmReport& r) {
   // y = round trip in ms on a log scale; one line overall and one per robot kind.
   const double W = 720, H = 420, L = 70, R = 150, T = 40, B = 50;
   const double pw = W - L - R, ph = H - T - B;
-  const double ymin = 0.05, ymax = std::max(100.0, 2 * r.deadline_ms);
+  // Decades up to the largest measured round trip; the never-answered (and refused) sit in a
+  // band above the top decade.
+  const double measured_max = std::max(r.rtt.max_us() / 1000.0, 2 * r.deadline_ms);
+  const double ytop = std::pow(10.0, std::ceil(std::log10(std::max(1.0, measured_max))));
+  const double ymin = 0.05, ymax = 2 * ytop;
   auto X = [&](double q) { return L + pw * std::min(4.0, -std::log10(std::max(1e-4, 1 - q))) / 4.0; };
   auto Y = [&](double v) {
-    v = std::clamp(v, ymin, ymax);
+    v = v >= LatencyHistogram::kMissingUs / 1000.0 ? ymax : std::clamp(v, ymin, ytop);
     return T + ph * (1 - (std::log10(v) - std::log10(ymin)) / (std::log10(ymax) - std::log10(ymin)));
   };
   std::ostringstream os;
@@ -787,8 +797,10 @@ std::string LatencySvg(const FarmReport& r) {
     os << "<line x1=\"" << x << "\" y1=\"" << T << "\" x2=\"" << x << "\" y2=\"" << T + ph
        << "\" stroke=\"#ddd\"/><text x=\"" << x - 15 << "\" y=\"" << T + ph + 18 << "\">" << xl[i] << "</text>\n";
   }
-  for (double v : {0.1, 1.0, 10.0, 100.0, 1000.0}) {
-    if (v < ymin || v > ymax) continue;
+  os << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << pw << "\" height=\"" << Y(ytop) - T
+     << "\" fill=\"#f4e4e4\"/><text x=\"" << L + 4 << "\" y=\"" << T + 12
+     << "\" font-size=\"10\" fill=\"#a00\">never answered / refused</text>\n";
+  for (double v = 0.1; v <= ytop * 1.01; v *= 10) {
     os << "<line x1=\"" << L << "\" y1=\"" << Y(v) << "\" x2=\"" << L + pw << "\" y2=\"" << Y(v)
        << "\" stroke=\"#ddd\"/><text x=\"" << L - 45 << "\" y=\"" << Y(v) + 4 << "\">" << v << " ms</text>\n";
   }
@@ -816,8 +828,7 @@ std::string LatencySvg(const FarmReport& r) {
     if (h.count()) curve(h, colours[row - 1], kind, row);
     ++row;
   }
-  os << "<text x=\"" << L + pw + 5 << "\" y=\"" << T + ph << "\" font-size=\"10\">top edge:</text><text x=\""
-     << L + pw + 5 << "\" y=\"" << T + ph + 12 << "\" font-size=\"10\">never answered</text>\n</svg>\n";
+  os << "</svg>\n";
   return os.str();
 }
 

@@ -58,7 +58,8 @@ struct FarmRobotReport {
   // Safety watchdog (clients/safety.h): entries into each state.
   uint64_t holds = 0;                // kHold: no answer, last targets held
   uint64_t crouches = 0;             // kRampToSafe: silent for hold_s, ramping to the crouch
-  uint64_t resumes = 0;              // kBlendBack: answers back after a crouch
+  uint64_t resumes = 0;              // kRampToSafe/kSafe -> kBlendBack: answers back after a
+                                     // crouch (not the blend-in after standing up)
   uint64_t tilt_stops = 0;           // kStopped (latched damping)
   uint64_t rejected_actions = 0;     // answers refused by safety (NaN/Inf, out of range)
   uint64_t clamped_joints = 0, rate_limited_joints = 0;

@@ -107,6 +107,32 @@ TEST_F(FarmTest, InjectedLossIsCountedLostAndReproducible) {
   EXPECT_NE(a.robots[0].lost, 0u);
 }
 
+TEST_F(FarmTest, RealtimeDelayBeyondTheDeadlineMakesEveryAnswerLateAndLossIsLost) {
+  // Every answer is held 40 ms (> the 16 ms deadline): none is in time, the watchdog crouches;
+  // 30 % of exchanges are lost on the way out or back and never answered.
+  ExpectLog(spdlog::level::warn, "ramping to crouch");
+  ExpectLog(spdlog::level::warn, " -> ");
+  proto::FarmConfig c = SmallFarm("go1=1", 2.0, "realtime");
+  c.mutable_daemon()->mutable_session()->set_answer_deadline_s(0.016);
+  c.mutable_daemon()->mutable_session()->set_failover_after_s(10);  // keep the one session
+  c.mutable_faults()->set_loss(0.3);
+  c.mutable_faults()->set_delay_ms(40);
+  const FarmReport rep = RunFarm(c);
+  ASSERT_EQ(rep.robots.size(), 1u);
+  const auto& r = rep.robots[0];
+  ExpectCountersAddUp(r);
+  EXPECT_EQ(r.answered, 0u);
+  EXPECT_EQ(r.session_answered, 0u);
+  EXPECT_GT(r.late, 30u);
+  EXPECT_GT(r.lost, 10u);
+  EXPECT_GT(r.fault_dropped_out, 0u);
+  EXPECT_GT(r.fault_dropped_back, 0u);
+  EXPECT_GE(r.lost, r.fault_dropped_out + r.fault_dropped_back);
+  EXPECT_GE(r.rtt.QuantileUs(0.01), 40e3);  // every measured round trip carries the delay
+  EXPECT_EQ(r.crouches, 1u);
+  EXPECT_EQ(r.resumes, 0u);
+}
+
 TEST_F(FarmTest, RealtimeRobotsHoldCrouchAndResumeAcrossAServerRestart) {
   ExpectLog(spdlog::level::warn, "ramping to crouch");
   ExpectLog(spdlog::level::warn, "session with");  // ended; then no session with it while down
