@@ -39,10 +39,10 @@ Schedule::Schedule(const proto::DiffusionSchedule& c) {
     prod *= 1.0 - beta_[k];
     alpha_bar_[k] = prod;
   }
-  if (c.ddim_clip() < 0)
-    throw std::invalid_argument("schedule.ddim_clip must be >= 0, got " +
-                                std::to_string(c.ddim_clip()));
-  ddim_clip_ = c.ddim_clip();
+  if (!(c.x0_clip() >= 0))
+    throw std::invalid_argument("schedule.x0_clip must be >= 0, got " +
+                                std::to_string(c.x0_clip()));
+  x0_clip_ = c.x0_clip();
 }
 
 void Schedule::DdimTimesteps(int K, int S, int* out) {

@@ -25,7 +25,7 @@ class Schedule {
   double alpha(int k) const { return 1.0 - beta_[k]; }
   double alpha_bar(int k) const { return alpha_bar_[k]; }      // k = -1 gives 1
   double alpha_bar_or_one(int k) const { return k < 0 ? 1.0 : alpha_bar_[k]; }
-  double ddim_clip() const { return ddim_clip_; }
+  double x0_clip() const { return x0_clip_; }  // 0 = off
 
   // The S timesteps a DDIM sampler with S steps visits, descending (first K-1, evenly spaced:
   // t_i = floor((i + 1) K / S) - 1 for i = S-1 .. 0). 1 <= S <= K; writes S values.
@@ -36,7 +36,7 @@ class Schedule {
  private:
   std::vector<double> beta_;
   std::vector<double> alpha_bar_;
-  double ddim_clip_ = 0.0;
+  double x0_clip_ = 0.0;
 };
 
 }  // namespace morphd::models

@@ -131,5 +131,32 @@ TEST_F(SamplerTest, WrongPredictorIsDetected) {
   EXPECT_GT(std::abs(sum / 2000 - kMu), 0.5);
 }
 
+// The clipped-x0 form of the DDPM step has the eq. 3 mean whenever nothing is clipped, and
+// bounds the result when the predicted noise is wrong at the last cosine step (beta 0.999).
+TEST_F(SamplerTest, DdpmX0ClipKeepsTheMeanAndBoundsAWrongPrediction) {
+  proto::DiffusionSchedule off, on;
+  off.set_x0_clip(0);
+  on.set_x0_clip(5);
+  const Schedule s_off(off), s_on(on);
+  EXPECT_EQ(proto::DiffusionSchedule().x0_clip(), 5);  // the default is on
+  Rng r1(3), r2(3);
+  for (int t = 0; t < 60; ++t) {
+    float a = 0.3f, b = 0.3f;
+    const float eps = OptimalEps(s_off, t, a);
+    DdpmUpdate(MakeDdpmCoeffs(s_off, t), &a, &eps, 1, r1);
+    DdpmUpdate(MakeDdpmCoeffs(s_on, t), &b, &eps, 1, r2);
+    EXPECT_NEAR(a, b, 2e-4 * std::max(1.f, std::abs(a))) << "t " << t;
+  }
+  // An error of 0.5 in the predicted noise at t = K-1.
+  const int t = 59;
+  Rng r3(4), r4(4);
+  float a = 1.0f, b = 1.0f;
+  const float eps = OptimalEps(s_off, t, a) + 0.5f;
+  DdpmUpdate(MakeDdpmCoeffs(s_off, t), &a, &eps, 1, r3);
+  DdpmUpdate(MakeDdpmCoeffs(s_on, t), &b, &eps, 1, r4);
+  EXPECT_GT(std::abs(a), 8.f);  // amplified by 1/sqrt(alpha) ~ 30
+  EXPECT_LT(std::abs(b), 4.f);  // a clipped x0 keeps the step near the noise level
+}
+
 }  // namespace
 }  // namespace morphd::models
