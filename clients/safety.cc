@@ -41,7 +41,7 @@ std::string_view SafetyStateName(SafetyState s) {
 SafetyController::SafetyController(const proto::SafetyConfig& config,
                                    const proto::RobotDescription& robot)
     : config_(config), log_(log::Get("safety")) {
-  Require(config.max_step_rad() > 0, "max_step_rad must be > 0");
+  Require(config.max_step_rad() >= 0, "max_step_rad must be >= 0 (0 = from the joint speed limits)");
   Require(config.max_action_rad() > 0, "max_action_rad must be > 0");
   Require(config.hold_s() >= 0, "hold_s must be >= 0");
   Require(config.ramp_s() > 0, "ramp_s must be > 0");
@@ -57,7 +57,9 @@ SafetyController::SafetyController(const proto::SafetyConfig& config,
   upper_ = JointUpper(robot);
   kp_ = JointKp(robot);
   kd_ = JointKd(robot);
+  const JointArray speed = JointVelocity(robot);  // rad/s
   for (int j = 0; j < kNumJoints; ++j) {
+    step_[j] = config.max_step_rad() > 0 ? config.max_step_rad() : speed[j] * kTickS;
     kp_[j] *= config.gain_scale();
     kd_[j] *= config.gain_scale();
     damping_kd_[j] = config.damping_kd() > 0 ? config.damping_kd() : kd_[j];
@@ -236,8 +238,8 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
   }
 
   // Limits, then rate limit, then limits again (the previous target may lie outside them).
-  const double step = config_.max_step_rad();
   for (int j = 0; j < kNumJoints; ++j) {
+    const double step = step_[j];
     double q = target[j];
     if (!std::isfinite(q)) q = prev_[j];  // cannot happen by construction; never pass NaN on
     if (q < lower_[j] || q > upper_[j]) {

@@ -3,7 +3,8 @@
 //   - rejects an answered action with a NaN/Inf or any |a_j| > max_action_rad (counted; the
 //     tick is treated as unanswered), so such a value never reaches a motor;
 //   - clamps absolute joint targets to the robot's limits (proto/robot.h JointLower/Upper) and
-//     limits their change per tick to max_step_rad;
+//     limits their change per tick to max_step_rad (default: per joint, the description's
+//     velocity limit x the 20 ms tick);
 //   - runs the watchdog: kActive -> (no answer) kHold: keep the last targets -> (hold_s since the
 //     last good answer) kRampToSafe: ramp to the crouch (or to zero stiffness, SAFE_DAMPING)
 //     over ramp_s -> kSafe; answers returning in kRampToSafe/kSafe -> kBlendBack: blend to the
@@ -98,6 +99,8 @@ class SafetyController {
 
   proto::SafetyConfig config_;
   JointArray default_{}, crouch_{}, lower_{}, upper_{};  // rad
+  JointArray step_{};  // rad per tick, the rate limit of each joint
+  static constexpr double kTickS = 0.02;  // the 50 Hz policy tick the rate limit is per
   JointArray kp_{}, kd_{}, damping_kd_{};               // gains in use
   std::atomic<SafetyState> state_{SafetyState::kStandUp};
   double state_since_ = 0;       // s, when the state was entered

@@ -85,6 +85,28 @@ TEST_F(SafetyTest, ClampsToJointLimitsAndRateLimits) {
   EXPECT_NEAR(s.applied_action()[knee], -0.916 + 1.5, 1e-6);
 }
 
+TEST_F(SafetyTest, DefaultRateLimitIsEachJointsSpeedLimitPerTick) {
+  config_.clear_max_step_rad();  // 0: from the description (hip 30.1, knee 20.06 rad/s)
+  SafetyController s(config_, Go1Like());
+  ToActive(s);
+  obs::Action a{};
+  const int hip = JointIndex(Leg::kFL, JointKind::kHip);
+  const int knee = JointIndex(Leg::kFL, JointKind::kKnee);
+  a[hip] = 1.0f;
+  a[knee] = -1.0f;
+  const auto c = Run(s, 1, &a);
+  EXPECT_NEAR(c.q[hip], 0.8 + 30.1 * 0.02, 1e-9);
+  EXPECT_NEAR(c.q[knee], -1.5 - 20.06 * 0.02, 1e-9);
+  // A trot-sized step (0.28 rad) passes unchanged.
+  a[hip] = 0.602f + 0.28f;
+  a[knee] = -0.4012f + 0.28f;
+  const auto d = Run(s, 1, &a);
+  EXPECT_NEAR(d.q[hip], 0.8 + 0.882, 1e-6);
+  EXPECT_NEAR(d.q[knee], -1.5 - 0.1212, 1e-6);
+  config_.set_max_step_rad(-0.1);
+  EXPECT_THROW(SafetyController(config_, Go1Like()), ConfigError);
+}
+
 TEST_F(SafetyTest, NaNAndOutOfRangeActionsNeverReachAMotor) {
   ExpectLog(spdlog::level::warn, "rejected action");
   SafetyController s(config_, Go1Like());
