@@ -11,6 +11,7 @@
 #include "proto/textproto.h"
 #include "server/cli.h"
 #include "server/server.h"
+#include "sim/eval/policy_controller.h"
 #include "sim/eval/runner.h"
 #include "sim/experts/expert_controller.h"
 #include "sim/farm/loadgen.h"
@@ -25,56 +26,67 @@ struct DemoFlags {
   double serve_seconds = 3;  // measured seconds of 50 Hz load
 };
 
-// Stage 1: each robot walks a trot at 0.5 m/s under the expert controller in the Simbody world.
-bool WalkStage(const DemoFlags& f) {
-  std::printf("\n[1/2] simulator + expert controller: each robot trots at vx = 0.5 m/s on flat "
-              "ground for %.0f s (lockstep Simbody world, sim/world + sim/experts)\n",
+// One flat-ground trot episode at vx = 0.5 m/s; prints a row of the stage-1 table.
+bool WalkRow(const std::string& robot, const std::string& label, eval::Controller& controller,
+             double frequency, double seconds) {
+  eval::EpisodeSpec spec;
+  spec.world.robot = sim::LoadRobot(robot);
+  spec.world.slope_deg = 0;
+  spec.world.seed = 1;
+  spec.duration_s = seconds;
+  spec.keep_ticks = false;
+  eval::CommandSegment seg;
+  seg.command.velocity = {0.5f, 0.f, 0.f};
+  seg.command.gait = Gait::kTrot;
+  seg.command.theta = GaitTheta(Gait::kTrot);
+  seg.gait_frequency = frequency;
+  spec.commands.push_back(seg);
+  sim::World world(spec.world);
+  const eval::EpisodeResult r = eval::RunEpisode(world, controller, spec);
+  const auto& m = r.metrics;
+  std::printf("  %-7s %-16s %-9s %-9.3f %-10.2f %-11.1f %s\n", robot.c_str(), label.c_str(),
+              m.survived ? "yes" : "NO", m.mean_velocity[0], m.gait_match,
+              r.wall_s > 0 ? m.duration / r.wall_s : 0.0,
+              r.fall_reason.empty() ? "-" : r.fall_reason.c_str());
+  return m.survived;
+}
+
+// Stage 1: each robot trots at 0.5 m/s in the Simbody world, under the expert controller that
+// made the training data and, when a trained policy is shipped, under that policy (DDPM, all
+// K denoising steps, seeing only what a robot's client sends the server).
+bool WalkStage(const DemoFlags& f, const std::shared_ptr<const models::Policy>& policy,
+               const std::string& model_path) {
+  std::printf("\n[1/2] simulator: each robot trots at vx = 0.5 m/s on flat ground for %.0f s "
+              "(lockstep Simbody world, sim/world + sim/experts + sim/eval)\n",
               f.walk_seconds);
-  std::printf("  %-7s %-9s %-9s %-10s %-11s %s\n", "robot", "survived", "mean vx", "gait match",
-              "real time x", "fall");
+  if (model_path.empty())
+    std::printf("  no trained policy found under models/policies/: expert only\n");
+  std::printf("  %-7s %-16s %-9s %-9s %-10s %-11s %s\n", "robot", "controller", "survived",
+              "mean vx", "gait match", "real time x", "fall");
   bool all_ok = true;
   for (const std::string& name : sim::RobotNames()) {
-    eval::EpisodeSpec spec;
-    spec.world.robot = sim::LoadRobot(name);
-    spec.world.slope_deg = 0;
-    spec.world.seed = 1;
-    spec.duration_s = f.walk_seconds;
-    eval::CommandSegment seg;
-    seg.command.velocity = {0.5f, 0.f, 0.f};
-    seg.command.gait = Gait::kTrot;
-    seg.command.theta = GaitTheta(Gait::kTrot);
-    spec.commands.push_back(seg);
-    spec.keep_ticks = false;
-    sim::World world(spec.world);
     experts::ExpertController expert;
-    seg.gait_frequency = expert.Frequency(Gait::kTrot);
-    spec.commands[0].gait_frequency = seg.gait_frequency;
-    const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
-    const auto& m = r.metrics;
-    std::printf("  %-7s %-9s %-9.3f %-10.2f %-11.1f %s\n", name.c_str(),
-                m.survived ? "yes" : "NO", m.mean_velocity[0], m.gait_match,
-                r.wall_s > 0 ? m.duration / r.wall_s : 0.0,
-                r.fall_reason.empty() ? "-" : r.fall_reason.c_str());
-    all_ok = all_ok && m.survived;
+    const double frequency = expert.Frequency(Gait::kTrot);
+    all_ok = WalkRow(name, "expert", expert, frequency, f.walk_seconds) && all_ok;
+    if (model_path.empty()) continue;
+    eval::PolicyControllerOptions o;
+    o.model_path = model_path;
+    eval::PolicyController learned(policy, o);
+    all_ok = WalkRow(name, "policy " + learned.name(), learned, frequency, f.walk_seconds) && all_ok;
   }
   return all_ok;
 }
 
 // Stage 2: the policy server batches the denoising of many robots; virtual robots speak the
 // real wire protocol to it on 127.0.0.1 (open loop, 50 Hz each).
-bool ServeStage(const DemoFlags& f) {
-  proto::ServeConfig config;
-  config.set_bind_address("127.0.0.1");
-  config.set_tcp_port(0);
-  config.set_udp_port(0);
-  config.set_metrics_port(-1);
-  std::string model_path;
-  auto policy = server::LoadServePolicy(config, &model_path);
+bool ServeStage(const DemoFlags& f, proto::ServeConfig config,
+                const std::shared_ptr<const models::Policy>& policy,
+                const std::string& model_path) {
   std::printf("\n[2/2] policy server + %d virtual robots at 50 Hz for %.0f s on 127.0.0.1 "
               "(server/ + sim/farm loadgen, real UDP/TCP wire protocol)\n",
               f.serve_robots, f.serve_seconds);
   std::printf("  model: %s (%s)\n", policy->identity().c_str(),
-              model_path.empty() ? "UNTRAINED random weights: no trained policy is shipped yet"
+              model_path.empty() ? "UNTRAINED random weights: no trained policy found"
                                  : model_path.c_str());
   server::Server server(config, policy);
   server.Start();
@@ -106,7 +118,8 @@ int RunDemo(const std::vector<std::string>& args) {
     std::printf(
         "usage: morphd demo [--walk_seconds S] [--serve_robots N] [--serve_seconds S]\n"
         "  The end-to-end demo on the shipped defaults: (1) Go1, Stoch 4 and Stoch 5 trot in the\n"
-        "  Simbody world under the expert controller; (2) the policy server answers N virtual\n"
+        "  Simbody world under the expert controller and the shipped trained policy\n"
+        "  (models/policies/); (2) the policy server answers N virtual\n"
         "  robots at 50 Hz over the real wire protocol, batching their denoising steps.\n");
     return 0;
   }
@@ -136,17 +149,25 @@ int RunDemo(const std::vector<std::string>& args) {
   std::printf("morphd demo: what runs in this build\n");
   bool ok = true;
   try {
-    ok = WalkStage(f) && ok;
+    // The policy the server would serve: the shipped model file, else untrained weights.
+    proto::ServeConfig config;
+    config.set_bind_address("127.0.0.1");
+    config.set_tcp_port(0);
+    config.set_udp_port(0);
+    config.set_metrics_port(-1);
+    std::string model_path;
+    const auto policy = server::LoadServePolicy(config, &model_path);
+    ok = WalkStage(f, policy, model_path) && ok;
     std::fflush(stdout);
-    ok = ServeStage(f) && ok;
+    ok = ServeStage(f, config, policy, model_path) && ok;
     std::fflush(stdout);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "morphd demo: %s\n", e.what());
     return 1;
   }
-  std::printf("\nnot in this demo yet: a trained MorphDLoco policy walking the robots (none is "
-              "shipped yet: the data collection and training runs have not been done), and the "
-              "robot daemons (see deploy/sim_demo.sh for the kill/restart demo of morphd-robot).\n");
+  std::printf("\nnot in this demo: the robot daemons (deploy/sim_demo.sh runs morphd-robot against "
+              "simulated robots with a server kill and restart) and the full evaluation table "
+              "(morphd eval --controller policy --model FILE).\n");
   std::printf("demo %s\n", ok ? "finished" : "finished with failures (see above)");
   return ok ? 0 : 1;
 }
