@@ -17,7 +17,10 @@
 //   lockstep: one thread per robot; each tick the daemon waits for its answer (up to
 //             lockstep_wait_s), then the world steps one control period. Safety runs on the
 //             simulated clock, so the result does not depend on the machine's speed (answers
-//             slower than the deadline are still applied, and counted late).
+//             slower than the deadline are still applied, and counted late). Runs are
+//             bit-identical only if the policy's answers are: the server seeds its sampling
+//             noise per (session id, sequence) and session ids are random, so two lockstep
+//             runs of a stochastic policy differ (the injected faults do not: seeded).
 //
 // Every observation sent ends in exactly one of: answered (a usable answer within the
 // deadline), late (an answer came, but after the deadline, or refused: SHED, DEADLINE_EXCEEDED,

@@ -27,7 +27,7 @@ int RunFarmVerb(const std::vector<std::string>& argv) {
   proto::FarmConfig config;
   if (cli::WantsHelp(argv)) {
     std::printf(
-        "usage: morphd farm [--config farm.txtpb] [--robots go1=4,stoch4=2,stoch5=2]\n"
+        "usage: morphd farm [--config farm.txtpb] [--check] [--robots go1=4,stoch4=2,stoch5=2]\n"
         "       [--clock realtime|lockstep] [--duration_s 10] [--faults.loss 0.2]\n"
         "       [--faults.restart_at_s 4] [--json out.json] [--plots PREFIX] [--dotted.flags]\n"
         "  Simulated Go1 / Stoch 4 / Stoch 5 robots, each through the real robot daemon (safety\n"
@@ -37,14 +37,18 @@ int RunFarmVerb(const std::vector<std::string>& argv) {
         "  p50/p90/p99/p99.9/max from the tick's intended time, sent = answered + late + lost,\n"
         "  watchdog holds / crouches / resumes, velocity tracking, gait match, falls. realtime:\n"
         "  worlds step on the wall clock; lockstep: each world waits for its robot's answer\n"
-        "  (reproducible, for CI). Example config: sim/farm/configs/mixed.txtpb.\n\n%s",
+        "  (independent of the machine's speed, for CI). The in-process server binds\n"
+        "  127.0.0.1 on free ports unless --server.* says otherwise. --check validates the\n"
+        "  config, prints it and exits. Example config: sim/farm/configs/mixed.txtpb.\n\n%s",
         DescribeFlags(config).c_str());
     return 0;
   }
   std::vector<std::string> args;
   std::string config_path;
+  bool check = false;
   for (size_t i = 0; i < argv.size(); ++i) {
-    if (argv[i] == "--config" && i + 1 < argv.size()) config_path = argv[++i];
+    if (argv[i] == "--check") check = true;
+    else if (argv[i] == "--config" && i + 1 < argv.size()) config_path = argv[++i];
     else if (argv[i].rfind("--config=", 0) == 0) config_path = argv[i].substr(9);
     else args.push_back(argv[i]);
   }
@@ -58,6 +62,10 @@ int RunFarmVerb(const std::vector<std::string>& argv) {
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "morphd farm: %s\n", e.what());
     return 2;
+  }
+  if (check) {
+    std::printf("%sconfig ok\n", ToTextProto(config).c_str());
+    return 0;
   }
   FarmReport report;
   try {
