@@ -161,10 +161,25 @@ void ExpertController::Reset(const sim::EpisodeConfig& config, const sim::Sensor
 
 void ExpertController::SelectGait(const eval::Command& command) {
   if (gait_set_ && command.gait == gait_) return;
+  const bool change = gait_set_;
   gait_ = command.gait;
   params_ = ResolveParams(config_, robot_.name(), gait_, slope_ * 180.0 / M_PI);
   clock_.SetGait(command.theta, params_.frequency(), config_.duty());
   gait_set_ = true;
+  // A gait whose cycle is a whole number of control ticks (pace: 10 at 5 Hz) has its stance
+  // and swing boundaries on ticks when started from rest (the clock starts at 0). After a change
+  // from another frequency the clock sits between grid points, every switch comes up to one tick
+  // (a tenth of a pace cycle) late, and pace held a 0.75 contact match instead of 0.96 after
+  // trot. Snap the clock to the grid at the change (a jump of at most half a tick).
+  if (change) {
+    const double ticks = 1.0 / (params_.frequency() * dt_);
+    const double n = std::round(ticks);
+    if (n >= 2 && std::abs(ticks - n) < 1e-6) {
+      double g = std::round(clock_.value() * n) / n;
+      if (g >= 1.0) g -= 1.0;
+      clock_.Reset(g);
+    }
+  }
 }
 
 obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::PolicyInput&,
@@ -285,7 +300,7 @@ obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::Policy
   }
 
   if (std::getenv("MORPHD_EXPERT_TRACE")) {
-    std::fprintf(stderr, "t %.2f g %.2f h %.3f rp %+.3f %+.3f v %+.2f %+.2f w %+.2f |", time_,
+    std::fprintf(stderr, "t %.2f g %.17g h %.3f rp %+.3f %+.3f v %+.2f %+.2f w %+.2f |", time_,
                  clock_.value(), r.base_height, r.rpy.x(), r.rpy.y(), v_meas.x(), v_meas.y(),
                  wz_meas);
     for (int leg = 0; leg < kNumLegs; ++leg) {
@@ -294,6 +309,14 @@ obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::Policy
       std::fprintf(stderr, " %c%c z %+.3f/%+.3f x %+.3f/%+.3f", phases[leg].stance ? 'S' : 's',
                    r.foot_contact[leg] ? 'C' : '.', target_[leg].z(), act.z(), target_[leg].x(),
                    act.x());
+    }
+    if (std::getenv("MORPHD_EXPERT_TRACE_FORCE")) {
+      // Ground force on each foot in the terrain frame (x uphill, z normal), N.
+      std::fprintf(stderr, " | F");
+      for (int leg = 0; leg < kNumLegs; ++leg) {
+        const Eigen::Vector3d f = terrain.transpose() * r.foot_force_world[leg];
+        std::fprintf(stderr, " %+6.1f %+6.1f", f.x(), f.z());
+      }
     }
     std::fprintf(stderr, "\n");
   }

@@ -71,6 +71,40 @@ TEST_F(ExpertControllerTest, Go1TrotsForwardOnFlatGround) {
   EXPECT_LT(std::abs(still.metrics.mean_velocity[0]), 0.1);
 }
 
+// A gait change keeps the clock running, except that a gait whose cycle is a whole number of
+// control ticks (pace: 10 at 5 Hz) gets its clock snapped onto the tick grid, so its stance and
+// swing boundaries fall on ticks as they do when it starts from rest.
+TEST_F(ExpertControllerTest, GaitChangeSnapsAWholeTickCycleOntoTheGrid) {
+  sim::EpisodeConfig cfg;
+  cfg.robot = sim::LoadRobot("go1");
+  sim::World world(cfg);
+  ExpertController expert;
+  expert.Reset(cfg, world.reading());
+  ASSERT_NEAR(expert.Frequency(Gait::kPace) * cfg.options.control_dt, 0.1, 1e-12);
+  ASSERT_NEAR(expert.Frequency(Gait::kTrot), 3.0, 1e-12);
+  ASSERT_GT(std::abs(1.0 / (expert.Frequency(Gait::kPronk) * cfg.options.control_dt) -
+                     std::round(1.0 / (expert.Frequency(Gait::kPronk) * cfg.options.control_dt))),
+            1e-3);
+  obs::PolicyInput in;
+  const sim::SensorReading r = world.reading();
+  auto act = [&](Gait g) {
+    eval::Command cmd;
+    cmd.gait = g;
+    cmd.theta = GaitTheta(g);
+    expert.Act(r, in, cmd);
+    return *expert.gait_clock();
+  };
+  for (int i = 0; i < 7; ++i) act(Gait::kTrot);  // clock 7 x 0.06 = 0.42 now
+  // Pronk (12.8 ticks a cycle): the clock just continues.
+  EXPECT_NEAR(act(Gait::kPronk), 0.42, 1e-9);
+  const double before = *expert.gait_clock() + expert.Frequency(Gait::kPronk) * 0.02;  // 0.498
+  // Pace: snapped to the nearest tenth of a cycle (0.5), at most half a tick away.
+  const double g = act(Gait::kPace);
+  EXPECT_NEAR(g, 0.5, 1e-9);
+  EXPECT_LE(std::abs(g - before), 0.05 + 1e-9);
+  EXPECT_NEAR(act(Gait::kPace), 0.6, 1e-9);  // and runs on the grid
+}
+
 TEST_F(ExpertControllerTest, ActionsAreFiniteAndWithinJointLimits) {
   sim::EpisodeConfig cfg;
   cfg.robot = sim::LoadRobot("stoch5");
