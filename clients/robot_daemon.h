@@ -49,6 +49,8 @@ class RobotDaemon {
   void SetCommand(double vx, double vy, double wz, const std::string& gait);
   // Whether the last Tick() called the server (false: no state, or stopped after a tilt).
   bool asked() const { return asked_; }
+  // The policy input of the last tick (history, command, gait, profile).
+  const obs::PolicyInput& input() const { return input_; }
 
   const SafetyController& safety() const { return safety_; }
   uint64_t ticks() const { return ticks_; }

@@ -131,6 +131,7 @@ struct FarmRobot {
   double clock = 0;  // reference gait clock in [0, 1)
   Eigen::Vector3d start_pos = Eigen::Vector3d::Zero();  // (3) m, world, at the first tick
   size_t segment = 0;
+  bool command_set = false;  // the daemon has been told segment 0's command
 };
 
 proto::FarmConfig Normalised(const proto::FarmConfig& in) {
@@ -184,9 +185,10 @@ double ControlPeriod(const proto::FarmConfig& c) { return 1.0 / c.daemon().contr
 void LogTick(FarmRobot& r, double dt) {
   const Segment& cs = r.commands[r.segment];
   eval::TickRecord t;
-  t.command = {float(cs.vx), float(cs.vy), float(cs.wz)};
+  // What the daemon tells the policy (UpdateCommand ran first), not what the farm meant to.
+  t.command = r.daemon->input().command;
+  t.theta = r.daemon->input().gait;
   t.gait = cs.g;
-  t.theta = GaitTheta(cs.g);
   t.gait_frequency = cs.frequency;
   t.clock = r.clock;
   std::string why;
@@ -203,9 +205,10 @@ void LogTick(FarmRobot& r, double dt) {
 // Moves to the command segment for simulated time `t` and tells the daemon.
 void UpdateCommand(FarmRobot& r, double t) {
   size_t s = r.segment;
-  while (s + 1 < r.commands.size() && r.commands[s + 1].start_s <= t) ++s;
-  if (s != r.segment || r.report.log.empty()) {
+  while (s + 1 < r.commands.size() && r.commands[s + 1].start_s <= t + 1e-6) ++s;  // t sums steps
+  if (s != r.segment || !r.command_set) {
     r.segment = s;
+    r.command_set = true;
     const Segment& c = r.commands[s];
     r.daemon->SetCommand(c.vx, c.vy, c.wz, c.gait);
   }
@@ -283,7 +286,6 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
 
 void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double intended,
                 double deadline_s, bool lockstep) {
-  UpdateCommand(r, r.world->sim_time());
   const auto sc = r.session->counters();
   r.exchanges->BeginTick(intended);
   r.daemon->Tick(wait_until, safety_now);
@@ -305,6 +307,7 @@ void RunLockstep(FarmRobot& r, const proto::FarmConfig& c, double t0, const std:
     if (c.lockstep_max_speed() > 0) SleepUntil(t0 + k * period / c.lockstep_max_speed());
     const double t_sim = r.world->sim_time();
     const double now = MonotonicSeconds();
+    UpdateCommand(r, t_sim);
     LogTick(r, period);
     DaemonTick(r, now + c.lockstep_wait_s(), t_sim, now, deadline, true);
     for (int i = 0; i < inner; ++i) r.world->Step();
@@ -332,6 +335,7 @@ void RunRealtimeDaemon(FarmRobot& r, const proto::FarmConfig& c, double t0, cons
     SleepUntil(tick);
     const double start = MonotonicSeconds();
     r.tick_lag.Record(static_cast<uint64_t>(std::max(0.0, start - tick) * 1e6));
+    UpdateCommand(r, r.world->sim_time());
     LogTick(r, period);
     // A tick that starts late still has its deadline from the intended time (it is late).
     DaemonTick(r, std::max(tick + deadline, start), -1, tick, deadline, false);

@@ -71,6 +71,10 @@ TEST_F(FarmTest, LockstepRobotsGetEveryActionWithinTheDeadline) {
     EXPECT_EQ(r.holds, 0u);  // never without an answer once standing
     EXPECT_NEAR(r.sim_time_s, 3.0, 1e-9);
     EXPECT_EQ(r.log.size(), 150u);
+    // The log holds what the daemon told the policy: the farm's default command, from tick 0.
+    EXPECT_FLOAT_EQ(r.log.front().command[0], 0.4f);
+    EXPECT_FLOAT_EQ(r.log.back().command[0], 0.4f);
+    EXPECT_FLOAT_EQ(r.log.back().theta[0], 0.5f);  // trot
     EXPECT_GE(r.active_ticks, 90u);  // in charge after the 0.5 s stand-up and 0.5 s blend-in
   }
   EXPECT_EQ(rep.sent, 450u);
@@ -80,6 +84,31 @@ TEST_F(FarmTest, LockstepRobotsGetEveryActionWithinTheDeadline) {
   EXPECT_NE(json.find("\"per_robot\""), std::string::npos);
   EXPECT_NE(json.find("\"name\": \"stoch4#0\""), std::string::npos);
   EXPECT_NE(LatencySvg(rep).find("<polyline"), std::string::npos);
+}
+
+TEST_F(FarmTest, TheDaemonFollowsAGroupsCommandSchedule) {
+  proto::FarmConfig c = SmallFarm("", 2.5, "lockstep");
+  auto* g = c.add_group();  // trot at 0.3 m/s, then pace at 0.2 m/s from 2 s on
+  g->set_robot("stoch5");
+  g->set_slope_deg(5);
+  g->set_randomize(true);
+  g->add_command()->set_vx(0.3);
+  auto* later = g->add_command();
+  later->set_start_s(2.0);
+  later->set_vx(0.2);
+  later->set_gait("pace");
+  const FarmReport rep = RunFarm(c);
+  ASSERT_EQ(rep.robots.size(), 1u);
+  const auto& log = rep.robots[0].log;
+  ASSERT_EQ(log.size(), 125u);
+  // What the daemon told the policy, tick by tick.
+  EXPECT_FLOAT_EQ(log[0].command[0], 0.3f);
+  EXPECT_FLOAT_EQ(log[0].theta[0], 0.5f);    // trot
+  EXPECT_FLOAT_EQ(log[99].command[0], 0.3f);  // t = 1.98 s
+  EXPECT_FLOAT_EQ(log[100].command[0], 0.2f);  // t = 2.00 s
+  EXPECT_FLOAT_EQ(log[100].theta[2], 0.5f);   // pace
+  EXPECT_EQ(log[100].gait, Gait::kPace);
+  ExpectCountersAddUp(rep.robots[0]);
 }
 
 TEST_F(FarmTest, InjectedLossIsCountedLostAndReproducible) {
