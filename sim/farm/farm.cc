@@ -699,6 +699,7 @@ std::string FarmJson(const FarmReport& r) {
        << ", \"clamped_joints\": " << b.clamped_joints << ", \"rate_limited_joints\": "
        << b.rate_limited_joints << ", \"active_ticks\": " << b.active_ticks
        << ", \"falls\": " << b.falls << ", \"fall_reason\": " << Str(b.fall_reason)
+       << ", \"first_fall_s\": " << Num(m.survived ? -1.0 : m.fall_time)
        << ", \"survived\": " << (m.survived ? "true" : "false") << ", \"distance_m\": "
        << Num(b.distance_m) << ", \"tracking\": {\"steady_ticks\": " << m.n_steady_ticks
        << ", \"mean_command\": [" << Num(m.mean_command[0]) << ", " << Num(m.mean_command[1]) << ", "

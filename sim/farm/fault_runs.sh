@@ -8,7 +8,9 @@
 #             trained policy; this script kills it (SIGTERM) and starts it again.
 #   sim/farm/fault_runs.sh [BUILD_DIR]
 #   env: OUT=/tmp/morphd-farm-faults, ROBOTS=go1=2,stoch4=2,stoch5=2, SECONDS_RUN=15,
-#        RESTART_AT=5, DOWN=2, LOSS=0.2, PORT=7910 (the stand-in's TCP port; UDP is PORT+1)
+#        RESTART_AT=5, DOWN=2, LOSS=0.2, PORT=7910 (the stand-in's TCP port; UDP is PORT+1),
+#        MODEL=file (the in-process server's model; "" = what `morphd serve` finds), STANDIN=1,
+#        EXTRA="--daemon.safety.stand_up_s=0.02 ..." (more farm flags for every run)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 BIN="${1:-$ROOT/build}/bin"
@@ -16,6 +18,9 @@ OUT="${OUT:-/tmp/morphd-farm-faults}"
 ROBOTS="${ROBOTS:-go1=2,stoch4=2,stoch5=2}"
 SECONDS_RUN="${SECONDS_RUN:-15}" RESTART_AT="${RESTART_AT:-5}" DOWN="${DOWN:-2}" LOSS="${LOSS:-0.2}"
 PORT="${PORT:-7910}"
+MODEL="${MODEL:-}" STANDIN="${STANDIN:-1}" EXTRA="${EXTRA:-}"
+model_flag=()
+[ -n "$MODEL" ] && model_flag=(--server.model="$MODEL")
 mkdir -p "$OUT"
 cd "$ROOT"
 fake_pid=""
@@ -23,18 +28,20 @@ cleanup() { if [ -n "$fake_pid" ]; then kill "$fake_pid" 2>/dev/null || true; wa
 trap cleanup EXIT
 farm() {  # name, extra flags...
   local name=$1; shift
+  # shellcheck disable=SC2086
   echo "== $name (load average $(cut -d' ' -f1-3 /proc/loadavg))"
   nice "$BIN/morphd" farm --robots "$ROBOTS" --duration_s "$SECONDS_RUN" --json "$OUT/$name.json" \
-    --plots "$OUT/$name" --log.level=error "$@" 2>>"$OUT/farm.log"
+    --plots "$OUT/$name" --log.level=error $EXTRA "$@" 2>>"$OUT/farm.log"
 }
 fake() {
   nice "$BIN/morphd-fake-server" --tcp_port "$PORT" --udp_port $((PORT + 1)) >>"$OUT/fake.log" 2>&1 &
   fake_pid=$!
   sleep 0.3
 }
-farm policy_baseline
-farm policy_loss20_restart --faults.loss="$LOSS" --faults.restart_at_s="$RESTART_AT" \
-  --faults.restart_down_s="$DOWN"
+farm policy_baseline "${model_flag[@]}"
+farm policy_loss20_restart "${model_flag[@]}" --faults.loss="$LOSS" \
+  --faults.restart_at_s="$RESTART_AT" --faults.restart_down_s="$DOWN"
+[ "$STANDIN" = 1 ] || exit 0
 # The stand-in can only stand: command standing still, so that tracking reads as standing.
 printf 'command { vx: 0 gait: "trot" }\n' >"$OUT/stand.txtpb"
 fake
