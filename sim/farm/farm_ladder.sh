@@ -7,7 +7,7 @@
 #   sim/farm/farm_ladder.sh [BUILD_DIR]
 #   env: LADDER="1 2 4 6 8 10 12 16 20", SECONDS_PER=10, OUT=/tmp/morphd-farm-ladder,
 #        SERVE_ARGS="--scheduler.sampler=ddpm" (for both the farm's server and the baseline's),
-#        BASELINE=1 (0 = farm only)
+#        BASELINE=1 (0 = farm only), FARM_ARGS="--server.model=F --daemon.safety..." (farm only)
 # Writes $OUT/farm_rt_N.json, $OUT/loadgen_N.json and $OUT/farm_capacity.json (all points and the
 # knee). Needs jq.
 set -euo pipefail
@@ -18,6 +18,7 @@ LADDER="${LADDER:-1 2 4 6 8 10 12 16 20}"
 SECONDS_PER="${SECONDS_PER:-10}"
 SERVE_ARGS="${SERVE_ARGS:---scheduler.sampler=ddpm}"
 BASELINE="${BASELINE:-1}"
+FARM_ARGS="${FARM_ARGS:-}"
 mkdir -p "$OUT"
 cd "$ROOT"
 server_pid=""
@@ -41,7 +42,7 @@ for n in $LADDER; do
   robots="go1=$a"; [ "$b" -gt 0 ] && robots="$robots,stoch4=$b"; [ "$c" -gt 0 ] && robots="$robots,stoch5=$c"
   # shellcheck disable=SC2086
   nice "$BIN/morphd" farm --robots "$robots" --duration_s "$SECONDS_PER" --summary=false \
-    --json "$OUT/farm_rt_$n.json" $farm_serve_args --log.level=error 2>>"$OUT/farm.log"
+    --json "$OUT/farm_rt_$n.json" $farm_serve_args $FARM_ARGS --log.level=error 2>>"$OUT/farm.log"
   f="$OUT/farm_rt_$n.json"
   lg_p50="-" lg_p99="-" lg_miss="-"
   if [ "$BASELINE" = 1 ]; then
@@ -60,7 +61,7 @@ for n in $LADDER; do
 done
 # All points in one file, with the knee (largest N that kept real time; strict: and every smaller).
 {
-  echo "{\"load_average_at_end\": \"$(cut -d' ' -f1-3 /proc/loadavg)\", \"seconds_per_point\": $SECONDS_PER, \"serve_args\": \"$SERVE_ARGS\", \"points\": ["
+  echo "{\"load_average_at_end\": \"$(cut -d' ' -f1-3 /proc/loadavg)\", \"seconds_per_point\": $SECONDS_PER, \"serve_args\": \"$SERVE_ARGS\", \"farm_args\": \"$FARM_ARGS\", \"points\": ["
   first=1
   for n in $LADDER; do
     [ $first = 1 ] || echo ","
