@@ -43,10 +43,10 @@ void RobotDaemon::StatusLine(double t) {
   const auto s = session_->counters();
   const auto l = backend_->counters();
   log::Get("robot")->info(
-      "t={:.1f}s state={} server={} answered={} late={} garbage={} sessions={} holds={} "
+      "t={:.1f}s state={} server={} answered={} late={} stale={} garbage={} sessions={} holds={} "
       "ramps={} rejected={} roll={:.2f} pitch={:.2f} link sent={} recv={} bad={}",
       t, SafetyStateName(safety_.state()), session_->server_index(), s.answered, s.late,
-      s.garbage + s.error_status, s.sessions,
+      s.stale, s.garbage + s.error_status, s.sessions,
       c.entered[static_cast<int>(SafetyState::kHold)],
       c.entered[static_cast<int>(SafetyState::kRampToSafe)], c.rejected_actions, state_.rpy[0],
       state_.rpy[1], l.sent, l.received, l.bad_packets);

@@ -392,8 +392,10 @@ std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input
         std::this_thread::sleep_for(std::chrono::duration<double>(delay));
       }
     }
-    if (action_.sequence() != sequence_) {  // an answer to an older tick, arriving too late
-      count(&SessionCounters::garbage);
+    if (action_.sequence() != sequence_) {
+      // An answer to an older tick arriving after its deadline (that tick was counted late),
+      // or a sequence this session never sent.
+      count(action_.sequence() < sequence_ ? &SessionCounters::stale : &SessionCounters::garbage);
       continue;
     }
     const bool usable = (action_.status() == proto::ACTION_OK ||

@@ -35,7 +35,8 @@ struct SessionCounters {
   uint64_t answered = 0;       // usable actions (OK / DEGRADED, 12 finite targets)
   uint64_t late = 0;           // no usable answer by the deadline
   uint64_t error_status = 0;   // answers without targets (SHED, DEADLINE_EXCEEDED, ...)
-  uint64_t garbage = 0;        // datagrams dropped: bad envelope, MAC, payload, wrong sequence
+  uint64_t garbage = 0;        // datagrams dropped: bad envelope, MAC, payload, unknown sequence
+  uint64_t stale = 0;          // authentic answers to an older tick (already counted late)
 };
 
 // A hook on the data plane for fault injection and measurement (sim/farm/). Every method is

@@ -97,7 +97,7 @@ TEST_F(RealServerTest, SessionWithTheRealServerGetsActions) {
   for (int i = 0; i < 20; ++i) TimeToAnswer(s, 0.5);
   const auto c = s.counters();
   EXPECT_GE(c.answered, 21u);
-  EXPECT_EQ(c.garbage, 0u);
+  EXPECT_EQ(c.garbage, 0u);  // answers after their deadline count as stale, not garbage
   s.Stop();
 }
 

@@ -153,7 +153,10 @@ TEST_F(SessionTest, GarbageAndLateAnswersAreNotActions) {
   // The late answer to that tick arrives during the next one and is not taken for it.
   server.set_mode(FakeServer::Mode::kAnswer);
   std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  const uint64_t garbage = s.counters().garbage;
   EXPECT_TRUE(s.Exchange(in, MonotonicSeconds() + 0.016));
+  EXPECT_EQ(s.counters().stale, 1u);  // the late answer: authentic, for an older tick
+  EXPECT_EQ(s.counters().garbage, garbage);
   // NaN targets pass through: the safety layer is the one judge (clients/safety.h).
   server.set_mode(FakeServer::Mode::kNaN);
   auto a = s.Exchange(in, MonotonicSeconds() + 0.016);
