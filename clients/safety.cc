@@ -149,8 +149,12 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
   switch (state_.load()) {
     case SafetyState::kStandUp:
       if (t + kEps >= config_.stand_up_s() && AtDefault())
-        Enter(got ? SafetyState::kBlendBack : SafetyState::kHold, now_s,
-              got ? "standing; blending in the policy" : "standing; no answer yet");
+        // Standing at the default posture (action 0) is where every episode of the policy's
+        // training data starts, so the policy takes over directly (rate-limited); a blend
+        // would feed it applied actions it never produced (measured: 3 of 4 simulated Go1s
+        // fell during a 0.5 s blend-in, none without).
+        Enter(got ? SafetyState::kActive : SafetyState::kHold, now_s,
+              got ? "standing; policy in control" : "standing; no answer yet");
       break;
     case SafetyState::kActive:
       if (!got) Enter(SafetyState::kHold, now_s, "no answer for this tick: holding");

@@ -10,7 +10,8 @@
 //     over ramp_s -> kSafe; answers returning in kRampToSafe/kSafe -> kBlendBack: blend to the
 //     policy's targets over blend_s -> kActive. At start kStandUp moves from the measured pose
 //     to the default posture over stand_up_s (at least,
-//     and until reached within the rate limit);
+//     and until reached within the rate limit), then -> kActive directly (the default posture
+//     is where the policy's training episodes start; blending is for coming back from a crouch);
 //   - stops (kStopped, latched: damping only) when |roll| or |pitch| > max_tilt_rad, or when
 //     the robot's state is lost or not finite.
 // Every transition is logged (logger "safety") and counted. Time is passed in by the caller

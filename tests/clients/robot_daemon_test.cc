@@ -82,7 +82,7 @@ TEST_F(RobotDaemonTest, HoldsCrouchesAndResumesWhenTheServerDiesAndReturns) {
   const auto& n = s.counters();
   EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kStopped)], 0u);
   EXPECT_GE(n.entered[static_cast<int>(SafetyState::kRampToSafe)], 1u);
-  EXPECT_GE(n.entered[static_cast<int>(SafetyState::kBlendBack)], 2u);
+  EXPECT_GE(n.entered[static_cast<int>(SafetyState::kBlendBack)], 1u);  // back from the crouch
   EXPECT_GT(backend.counters().received, 1000u);  // ~500 Hz inner loop over ~4 s
   EXPECT_EQ(backend.counters().bad_packets, 0u);
   EXPECT_GT(robot.commands(), 1000u);

@@ -170,7 +170,20 @@ TEST_F(SafetyTest, WatchdogHoldsRampsToCrouchAndBlendsBack) {
   EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kHold)], 1u);
   EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kRampToSafe)], 1u);
   EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kSafe)], 1u);
-  EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kBlendBack)], 2u);  // after stand-up, after safe
+  EXPECT_EQ(n.entered[static_cast<int>(SafetyState::kBlendBack)], 1u);  // after safe only
+}
+
+TEST_F(SafetyTest, StandUpHandsOverToThePolicyWithoutABlend) {
+  SafetyController s(config_, Go1Like());
+  obs::Action a{};
+  const int hip = JointIndex(Leg::kFL, JointKind::kHip);
+  a[hip] = 0.1f;
+  for (int i = 0; i < 40 && s.state() != SafetyState::kActive; ++i) Run(s, 1, &a);
+  ASSERT_EQ(s.state(), SafetyState::kActive);
+  EXPECT_EQ(s.counters().entered[static_cast<int>(SafetyState::kBlendBack)], 0u);
+  // The first active tick applies the policy's own target (within the rate limit).
+  EXPECT_NEAR(s.command().q[hip], 0.8 + 0.1, 1e-6);
+  EXPECT_NEAR(s.applied_action()[hip], 0.1f, 1e-6);
 }
 
 TEST_F(SafetyTest, ShortGapsOnlyHold) {
