@@ -57,10 +57,15 @@ constexpr const char* kDefaultConfig = R"pb(
   # Uphill pace on the two Stoch robots (random search, 2 seeds x 8 s, confirmed on 5 x 12 s):
   # more downhill foot shift against the nose-up moment of the uphill ground force, roll-rate
   # damping, a lower swing.
+  # (swing 0.119 -> 0.10 after the 10-seed table: Stoch 4 fell once in 10, match 0.79 -> 0.89.)
   overrides { robot: "stoch4" gait: "pace" terrain: "slope" params {
-    frequency: 5.26 slope_shift: 1.47 swing_height: 0.119 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
+    frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
   overrides { robot: "stoch5" gait: "pace" terrain: "slope" params {
-    frequency: 5.26 slope_shift: 1.47 swing_height: 0.119 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
+    frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
+  # Uphill trot: Stoch 4 fell in 4 of 10 seeds (Stoch 5 in 1) from a growing roll-pitch
+  # oscillation; roll-rate damping on the stance legs and a lower swing (10 seeds x 20 s: all
+  # three robots 10/10, match Go1 0.87, Stoch 4 0.90, Stoch 5 0.88).
+  overrides { robot: "" gait: "trot" terrain: "slope" params { roll_rate_gain: 0.03 swing_height: 0.12 } }
 )pb";
 
 void MergeParams(const proto::ExpertGaitParams& from, proto::ExpertGaitParams* to) {

@@ -105,6 +105,30 @@ TEST_F(ExpertControllerTest, GaitChangeSnapsAWholeTickCycleOntoTheGrid) {
   EXPECT_NEAR(act(Gait::kPace), 0.6, 1e-9);  // and runs on the grid
 }
 
+// Uphill trot on Stoch 4 with the randomised world of seed 1007 (friction, masses, COM...): it
+// fell at 2.2 s from a growing roll-pitch oscillation before the uphill trot got roll-rate
+// damping; it must now stay up and keep walking for 4 s.
+TEST_F(ExpertControllerTest, Stoch4TrotsUpFifteenDegreesOnAHardRandomisedSeed) {
+  eval::EpisodeSpec spec;
+  spec.world.robot = sim::LoadRobot("stoch4");
+  spec.world.slope_deg = 15;
+  spec.world.randomize = true;
+  spec.world.ranges.push_probability = 0.0;  // as morphd eval (no pushes)
+  spec.world.seed = 1007;
+  spec.duration_s = 4.0;
+  spec.metrics.steady_after_s = 2.0;
+  eval::CommandSegment seg;
+  seg.command.velocity = {0.5f, 0.f, 0.f};
+  seg.command.gait = Gait::kTrot;
+  seg.command.theta = GaitTheta(Gait::kTrot);
+  spec.commands.push_back(seg);
+  ExpertController expert;
+  sim::World world(spec.world);
+  const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
+  EXPECT_TRUE(r.metrics.survived) << r.fall_reason << " at " << r.metrics.fall_time << " s";
+  EXPECT_NEAR(r.metrics.mean_velocity[0], 0.5, 0.15);
+}
+
 TEST_F(ExpertControllerTest, ActionsAreFiniteAndWithinJointLimits) {
   sim::EpisodeConfig cfg;
   cfg.robot = sim::LoadRobot("stoch5");
