@@ -45,6 +45,7 @@ SafetyController::SafetyController(const proto::SafetyConfig& config,
   Require(config.max_action_rad() > 0, "max_action_rad must be > 0");
   Require(config.hold_s() >= 0, "hold_s must be >= 0");
   Require(config.ramp_s() > 0, "ramp_s must be > 0");
+  Require(config.settle_s() >= 0, "settle_s must be >= 0");
   Require(config.blend_s() > 0, "blend_s must be > 0");
   Require(config.stand_up_s() >= 0, "stand_up_s must be >= 0");
   Require(config.max_tilt_rad() > 0, "max_tilt_rad must be > 0");
@@ -71,6 +72,11 @@ SafetyController::SafetyController(const proto::SafetyConfig& config,
   cmd_.q = default_;
   cmd_.kp = kp_;
   cmd_.kd = kd_;
+}
+
+double SafetyController::RampTotal() const {
+  return config_.safe_mode() == proto::SAFE_DAMPING ? config_.ramp_s()
+                                                    : config_.settle_s() + config_.ramp_s();
 }
 
 bool SafetyController::AtDefault() const {
@@ -170,7 +176,7 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
       break;
     case SafetyState::kRampToSafe:
       if (got) Enter(SafetyState::kBlendBack, now_s, "answers returned: blending back");
-      else if (t + kEps >= config_.ramp_s()) Enter(SafetyState::kSafe, now_s, "safe pose reached");
+      else if (t + kEps >= RampTotal()) Enter(SafetyState::kSafe, now_s, "safe pose reached");
       break;
     case SafetyState::kSafe:
       if (got) Enter(SafetyState::kBlendBack, now_s, "answers returned: blending back");
@@ -213,8 +219,12 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
         target = from_;
         stiffness_ = from_stiffness_ * (1 - w);
       } else {
-        target = lerp(from_, crouch_, w);
-        stiffness_ = from_stiffness_ + w * (1 - from_stiffness_);
+        const double settle = config_.settle_s();
+        const double ws = settle > 0 ? Frac(ts, settle) : 1.0;
+        target = ts < settle ? lerp(from_, default_, ws)
+                             : lerp(settle > 0 ? default_ : from_, crouch_,
+                                    Frac(ts - settle, config_.ramp_s()));
+        stiffness_ = from_stiffness_ + ws * (1 - from_stiffness_);
       }
       break;
     }
@@ -229,8 +239,11 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
       }
       break;
     case SafetyState::kBlendBack: {
+      // Back to the standing posture first, then the policy takes over directly, as after the
+      // stand-up: a blend into the policy's targets feeds it applied actions it never produced
+      // (a simulated Go1 resuming from the crouch that way fell 1 s after the handover).
       const double w = Frac(ts, config_.blend_s());
-      target = lerp(from_, policy_, w);
+      target = lerp(from_, default_, w);
       stiffness_ = from_stiffness_ + w * (1 - from_stiffness_);
       break;
     }

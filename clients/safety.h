@@ -6,9 +6,10 @@
 //     limits their change per tick to max_step_rad (default: per joint, the description's
 //     velocity limit x the 20 ms tick);
 //   - runs the watchdog: kActive -> (no answer) kHold: keep the last targets -> (hold_s since the
-//     last good answer) kRampToSafe: ramp to the crouch (or to zero stiffness, SAFE_DAMPING)
-//     over ramp_s -> kSafe; answers returning in kRampToSafe/kSafe -> kBlendBack: blend to the
-//     policy's targets over blend_s -> kActive. At start kStandUp moves from the measured pose
+//     last good answer) kRampToSafe: settle to the standing posture over settle_s, then ramp
+//     to the crouch (or to zero stiffness, SAFE_DAMPING)
+//     over ramp_s -> kSafe; answers returning in kRampToSafe/kSafe -> kBlendBack: back to the
+//     standing posture over blend_s (answers watched, not applied) -> kActive. At start kStandUp moves from the measured pose
 //     to the default posture over stand_up_s (at least,
 //     and until reached within the rate limit), then -> kActive directly (the default posture
 //     is where the policy's training episodes start; blending is for coming back from a crouch);
@@ -97,6 +98,7 @@ class SafetyController {
   void Enter(SafetyState s, double now_s, const char* why);
   bool Accept(const obs::Action& a);
   bool AtDefault() const;  // last targets at the default posture
+  double RampTotal() const;  // s from kRampToSafe to kSafe (settle + ramp when crouching)
 
   proto::SafetyConfig config_;
   JointArray default_{}, crouch_{}, lower_{}, upper_{};  // rad

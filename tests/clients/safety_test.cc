@@ -142,9 +142,12 @@ TEST_F(SafetyTest, WatchdogHoldsRampsToCrouchAndBlendsBack) {
     EXPECT_EQ(s.state(), SafetyState::kHold) << i;
     EXPECT_EQ(c.q, active.q);
   }
-  // Then a ramp to the crouch over ramp_s (1 s = 50 ticks).
+  // Then the ramp: first back to the standing posture over settle_s (0.3 s = 15 ticks; the
+  // held hip offset goes away), then to the crouch over ramp_s (1 s = 50 ticks).
   Run(s, 1, nullptr);
   EXPECT_EQ(s.state(), SafetyState::kRampToSafe);
+  Run(s, 15, nullptr);
+  for (int j = 0; j < kNumJoints; ++j) EXPECT_NEAR(s.command().q[j], s.default_pose()[j], 1e-9);
   Run(s, 25, nullptr);
   const int knee = JointIndex(Leg::kRL, JointKind::kKnee);
   const double mid = s.command().q[knee];
@@ -163,6 +166,10 @@ TEST_F(SafetyTest, WatchdogHoldsRampsToCrouchAndBlendsBack) {
     if (i < 24) {
       EXPECT_EQ(s.state(), SafetyState::kBlendBack) << i;
     }
+    // The blend goes to the standing posture (hip 1 from crouch +0.35 to 0), not to the
+    // policy's +0.1: at 23/25 of it the hip is 0.028 from standing (0.12 if it went to the
+    // policy's target).
+    if (i == 23) EXPECT_NEAR(c.q[1], s.default_pose()[1], 0.04);
   }
   EXPECT_EQ(s.state(), SafetyState::kActive);
   for (int j = 0; j < kNumJoints; ++j) EXPECT_NEAR(s.command().q[j], active.q[j], 1e-9);
