@@ -12,7 +12,7 @@ if(TARGET morphd_sim_world)
     DEPS morphd::robot_client morphd::sim_world morphd::eval_metrics morphd::proto Eigen3::Eigen
   )
   morphd_library(farm
-    SOURCES farm.cc
+    SOURCES farm.cc farm_report.cc
     DEPS morphd::farm_world morphd::farm_loadgen morphd::robot_client morphd::server
          morphd::models morphd::eval_metrics morphd::proto Eigen3::Eigen Threads::Threads
   )

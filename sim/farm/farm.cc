@@ -394,7 +394,6 @@ class InProcessServer {
   std::string sampler_;
 };
 
-double Q(const LatencyHistogram& h, double q) { return h.QuantileUs(q) / 1000.0; }
 
 }  // namespace
 
@@ -605,9 +604,9 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
     }
     rep.sim_time_s = r->world->sim_time();
     if (!lockstep) {
-      rep.world_lag_p99_ms = Q(r->world_lag, 0.99);
+      rep.world_lag_p99_ms = r->world_lag.QuantileMs(0.99);
       rep.world_lag_max_ms = r->world_lag.max_us() / 1000.0;
-      rep.tick_lag_p99_ms = Q(r->tick_lag, 0.99);
+      rep.tick_lag_p99_ms = r->tick_lag.QuantileMs(0.99);
     }
     report.rtt.Merge(rep.rtt);
     report.ticks += rep.ticks;
@@ -631,210 +630,6 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
   }
   if (!restart_error.empty()) throw std::runtime_error(restart_error);
   return report;
-}
-
-namespace {
-
-std::string Num(double v) {
-  if (!std::isfinite(v) || v >= LatencyHistogram::kMissingUs / 1000.0) return "null";
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
-}
-
-std::string Str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') o += '\\';
-    if (static_cast<unsigned char>(ch) < 0x20) continue;
-    o += ch;
-  }
-  return o + "\"";
-}
-
-std::string LatencyJson(const LatencyHistogram& h) {
-  std::ostringstream os;
-  os << "{\"p50_ms\": " << Num(Q(h, 0.5)) << ", \"p90_ms\": " << Num(Q(h, 0.9))
-     << ", \"p99_ms\": " << Num(Q(h, 0.99)) << ", \"p99_9_ms\": " << Num(Q(h, 0.999))
-     << ", \"max_ms\": " << Num(h.missing() ? 1e300 : h.max_us() / 1000.0)
-     << ", \"max_measured_ms\": " << Num(h.max_us() / 1000.0) << ", \"mean_measured_ms\": "
-     << Num(h.mean_us() / 1000.0) << ", \"count\": " << h.count() << ", \"never_answered\": "
-     << h.missing() << "}";
-  return os.str();
-}
-
-}  // namespace
-
-std::string FarmJson(const FarmReport& r) {
-  std::ostringstream os;
-  os << "{\"farm\": {\"clock\": " << Str(r.clock) << ", \"duration_s\": " << r.duration_s
-     << ", \"wall_s\": " << Num(r.wall_s) << ", \"robots\": " << r.robots.size()
-     << ", \"deadline_ms\": " << r.deadline_ms << ", \"server\": " << Str(r.server)
-     << ", \"model\": " << Str(r.model) << ", \"trained_model\": " << (r.trained_model ? "true" : "false")
-     << ", \"sampler\": " << Str(r.sampler) << ", \"cpus\": " << std::thread::hardware_concurrency()
-     << ", \"faults\": {\"loss\": " << r.faults.loss() << ", \"delay_ms\": " << r.faults.delay_ms()
-     << ", \"jitter_ms\": " << r.faults.jitter_ms() << ", \"restart_at_s\": " << Num(r.restart_at_s)
-     << ", \"restart_down_s\": " << Num(r.restart_down_s) << ", \"server_restarts\": "
-     << r.server_restarts << "}},\n \"overall\": {\"ticks\": " << r.ticks << ", \"sent\": " << r.sent
-     << ", \"answered\": " << r.answered << ", \"late\": " << r.late << ", \"lost\": " << r.lost
-     << ", \"no_session\": " << r.no_session << ", \"miss_fraction\": " << Num(r.miss_fraction())
-     << ", \"holds\": " << r.holds << ", \"crouches\": " << r.crouches << ", \"resumes\": "
-     << r.resumes << ", \"tilt_stops\": " << r.tilt_stops << ", \"falls\": " << r.falls
-     << ", \"kept_real_time\": " << (r.clock == "realtime" ? (r.kept_real_time ? "true" : "false") : "null")
-     << ", \"rtt\": " << LatencyJson(r.rtt) << "},\n \"per_robot\": [";
-  for (size_t i = 0; i < r.robots.size(); ++i) {
-    const auto& b = r.robots[i];
-    const auto& m = b.metrics;
-    os << (i ? ",\n  " : "\n  ") << "{\"name\": " << Str(b.name) << ", \"robot\": " << Str(b.robot)
-       << ", \"ticks\": " << b.ticks << ", \"sent\": " << b.sent << ", \"answered\": " << b.answered
-       << ", \"late\": " << b.late << ", \"refused\": " << b.refused << ", \"lost\": " << b.lost
-       << ", \"no_session\": " << b.no_session << ", \"not_asked\": " << b.not_asked
-       << ", \"fault_dropped_out\": " << b.fault_dropped_out << ", \"fault_dropped_back\": "
-       << b.fault_dropped_back << ", \"session_sent\": " << b.session_sent
-       << ", \"session_answered\": " << b.session_answered << ", \"sessions\": " << b.sessions
-       << ", \"rtt\": " << LatencyJson(b.rtt) << ", \"holds\": " << b.holds
-       << ", \"crouches\": " << b.crouches << ", \"resumes\": " << b.resumes
-       << ", \"tilt_stops\": " << b.tilt_stops << ", \"rejected_actions\": " << b.rejected_actions
-       << ", \"clamped_joints\": " << b.clamped_joints << ", \"rate_limited_joints\": "
-       << b.rate_limited_joints << ", \"active_ticks\": " << b.active_ticks
-       << ", \"falls\": " << b.falls << ", \"fall_reason\": " << Str(b.fall_reason)
-       << ", \"first_fall_s\": " << Num(m.survived ? -1.0 : m.fall_time)
-       << ", \"survived\": " << (m.survived ? "true" : "false") << ", \"distance_m\": "
-       << Num(b.distance_m) << ", \"tracking\": {\"steady_ticks\": " << m.n_steady_ticks
-       << ", \"mean_command\": [" << Num(m.mean_command[0]) << ", " << Num(m.mean_command[1]) << ", "
-       << Num(m.mean_command[2]) << "], \"mean_velocity\": [" << Num(m.mean_velocity[0]) << ", "
-       << Num(m.mean_velocity[1]) << ", " << Num(m.mean_velocity[2]) << "], \"rms_error\": ["
-       << Num(m.rms_error[0]) << ", " << Num(m.rms_error[1]) << ", " << Num(m.rms_error[2])
-       << "], \"gait_match\": " << Num(m.gait_match) << "}, \"sim_time_s\": " << Num(b.sim_time_s)
-       << ", \"world_lag_p99_ms\": " << Num(b.world_lag_p99_ms) << ", \"world_lag_max_ms\": "
-       << Num(b.world_lag_max_ms) << ", \"tick_lag_p99_ms\": " << Num(b.tick_lag_p99_ms) << "}";
-  }
-  os << "]}\n";
-  return os.str();
-}
-
-std::string FarmSummary(const FarmReport& r) {
-  std::ostringstream os;
-  char line[512];
-  auto ms = [](double v) { return v >= LatencyHistogram::kMissingUs / 1000.0 ? 99999.0 : v; };
-  std::snprintf(line, sizeof line,
-                "farm: %zu robots, %s clock, %.1f s (wall %.1f s), deadline %.1f ms, server %s, "
-                "model %s%s %s\n",
-                r.robots.size(), r.clock.c_str(), r.duration_s, r.wall_s, r.deadline_ms,
-                r.server.c_str(), r.model.empty() ? "(external)" : r.model.c_str(),
-                r.model.empty() ? "" : (r.trained_model ? " (trained)" : " (UNTRAINED random)"),
-                r.sampler.c_str());
-  os << line;
-  if (r.faults.loss() > 0 || r.faults.delay_ms() > 0 || r.faults.jitter_ms() > 0 || r.server_restarts) {
-    std::snprintf(line, sizeof line,
-                  "faults: loss %.1f %%, delay %.1f ms + jitter %.1f ms, server restarts %d "
-                  "(at %.2f s, down %.2f s)\n",
-                  100 * r.faults.loss(), r.faults.delay_ms(), r.faults.jitter_ms(),
-                  r.server_restarts, r.restart_at_s, r.restart_down_s);
-    os << line;
-  }
-  std::snprintf(line, sizeof line, "%-10s %6s %6s %6s %5s %5s %5s %7s %7s %7s %7s %5s %5s %5s %5s %6s %6s %5s %6s\n",
-                "robot", "sent", "answ", "late", "lost", "nose", "sess", "p50ms", "p99ms",
-                "p99.9", "maxms", "hold", "crch", "resm", "stop", "vx_err", "gait", "fall", "wlag99");
-  os << line;
-  auto row = [&](const std::string& name, const LatencyHistogram& h, uint64_t sent, uint64_t ans,
-                 uint64_t late, uint64_t lost, uint64_t nose, uint64_t sess, uint64_t hold,
-                 uint64_t crch, uint64_t resm, uint64_t stop, double vxe, double gait, int fall,
-                 double wlag) {
-    std::snprintf(line, sizeof line,
-                  "%-10s %6llu %6llu %6llu %5llu %5llu %5llu %7.2f %7.2f %7.2f %7.2f %5llu %5llu %5llu %5llu %6.3f %6.2f %5d %6.2f\n",
-                  name.c_str(), (unsigned long long)sent, (unsigned long long)ans,
-                  (unsigned long long)late, (unsigned long long)lost, (unsigned long long)nose,
-                  (unsigned long long)sess, ms(Q(h, 0.5)), ms(Q(h, 0.99)), ms(Q(h, 0.999)),
-                  h.missing() ? 99999.0 : h.max_us() / 1000.0, (unsigned long long)hold,
-                  (unsigned long long)crch, (unsigned long long)resm, (unsigned long long)stop, vxe,
-                  gait, fall, wlag);
-    os << line;
-  };
-  for (const auto& b : r.robots)
-    row(b.name, b.rtt, b.sent, b.answered, b.late, b.lost, b.no_session, b.sessions, b.holds,
-        b.crouches, b.resumes, b.tilt_stops, b.metrics.rms_error[0], b.metrics.gait_match,
-        b.falls, b.world_lag_p99_ms);
-  double vxe = 0, gait = 0, wlag = 0;
-  uint64_t sess = 0;
-  for (const auto& b : r.robots) {
-    vxe += b.metrics.rms_error[0] / r.robots.size();
-    gait += b.metrics.gait_match / r.robots.size();
-    wlag = std::max(wlag, b.world_lag_p99_ms);
-    sess += b.sessions;
-  }
-  row("ALL", r.rtt, r.sent, r.answered, r.late, r.lost, r.no_session, sess, r.holds, r.crouches,
-      r.resumes, r.tilt_stops, vxe, gait, static_cast<int>(r.falls), wlag);
-  std::snprintf(line, sizeof line,
-                "misses %.3f %% of sent (late %llu + lost %llu)%s; (p.. columns: 99999 = among the never-answered)\n",
-                100 * r.miss_fraction(), (unsigned long long)r.late, (unsigned long long)r.lost,
-                r.clock == "realtime" ? (r.kept_real_time ? "; kept real time: yes" : "; kept real time: NO") : "");
-  os << line;
-  return os.str();
-}
-
-std::string LatencySvg(const FarmReport& r) {
-  // Percentile plot: x = -log10(1 - q) (0 = p0, 1 = p90, 2 = p99, 3 = p99.9, 4 = p99.99),
-  // y = round trip in ms on a log scale; one line overall and one per robot kind.
-  const double W = 720, H = 420, L = 70, R = 150, T = 40, B = 50;
-  const double pw = W - L - R, ph = H - T - B;
-  // Decades up to the largest measured round trip; the never-answered (and refused) sit in a
-  // band above the top decade.
-  const double measured_max = std::max(r.rtt.max_us() / 1000.0, 2 * r.deadline_ms);
-  const double ytop = std::pow(10.0, std::ceil(std::log10(std::max(1.0, measured_max))));
-  const double ymin = 0.05, ymax = 2 * ytop;
-  auto X = [&](double q) { return L + pw * std::min(4.0, -std::log10(std::max(1e-4, 1 - q))) / 4.0; };
-  auto Y = [&](double v) {
-    v = v >= LatencyHistogram::kMissingUs / 1000.0 ? ymax : std::clamp(v, ymin, ytop);
-    return T + ph * (1 - (std::log10(v) - std::log10(ymin)) / (std::log10(ymax) - std::log10(ymin)));
-  };
-  std::ostringstream os;
-  os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
-     << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  char buf[256];
-  std::snprintf(buf, sizeof buf, "round trip from the intended send time: %zu robots, %s, %s", r.robots.size(),
-                r.clock.c_str(), r.sampler.empty() ? "external server" : r.sampler.c_str());
-  os << "<text x=\"" << L << "\" y=\"20\" font-size=\"14\">" << buf << "</text>\n";
-  const char* xl[] = {"0%", "90%", "99%", "99.9%", "99.99%"};
-  for (int i = 0; i <= 4; ++i) {
-    const double x = L + pw * i / 4.0;
-    os << "<line x1=\"" << x << "\" y1=\"" << T << "\" x2=\"" << x << "\" y2=\"" << T + ph
-       << "\" stroke=\"#ddd\"/><text x=\"" << x - 15 << "\" y=\"" << T + ph + 18 << "\">" << xl[i] << "</text>\n";
-  }
-  os << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << pw << "\" height=\"" << Y(ytop) - T
-     << "\" fill=\"#f4e4e4\"/><text x=\"" << L + 4 << "\" y=\"" << T + 12
-     << "\" font-size=\"10\" fill=\"#a00\">never answered / refused</text>\n";
-  for (double v = 0.1; v <= ytop * 1.01; v *= 10) {
-    os << "<line x1=\"" << L << "\" y1=\"" << Y(v) << "\" x2=\"" << L + pw << "\" y2=\"" << Y(v)
-       << "\" stroke=\"#ddd\"/><text x=\"" << L - 45 << "\" y=\"" << Y(v) + 4 << "\">" << v << " ms</text>\n";
-  }
-  os << "<text x=\"" << L + pw / 2 - 40 << "\" y=\"" << H - 10 << "\">percentile</text>\n";
-  os << "<line x1=\"" << L << "\" y1=\"" << Y(r.deadline_ms) << "\" x2=\"" << L + pw << "\" y2=\""
-     << Y(r.deadline_ms) << "\" stroke=\"#c00\" stroke-dasharray=\"6,4\"/><text x=\"" << L + pw + 5
-     << "\" y=\"" << Y(r.deadline_ms) + 4 << "\" fill=\"#c00\">deadline</text>\n";
-  auto curve = [&](const LatencyHistogram& h, const char* colour, const std::string& label, int row) {
-    if (h.count() == 0) return;
-    os << "<polyline fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"2\" points=\"";
-    for (int i = 0; i <= 200; ++i) {
-      const double q = 1 - std::pow(10.0, -4.0 * i / 200.0);
-      os << X(q) << "," << Y(h.QuantileUs(q) / 1000.0) << " ";
-    }
-    os << "\"/>\n<text x=\"" << L + pw + 5 << "\" y=\"" << T + 15 + 16 * row << "\" fill=\"" << colour
-       << "\">" << label << "</text>\n";
-  };
-  curve(r.rtt, "black", "all", 0);
-  const char* colours[] = {"#d62728", "#2ca02c", "#1f77b4", "#9467bd"};
-  int row = 1;
-  for (const std::string kind : {"go1", "stoch4", "stoch5"}) {
-    LatencyHistogram h;
-    for (const auto& b : r.robots)
-      if (b.robot == kind) h.Merge(b.rtt);
-    if (h.count()) curve(h, colours[row - 1], kind, row);
-    ++row;
-  }
-  os << "</svg>\n";
-  return os.str();
 }
 
 }  // namespace morphd::farm

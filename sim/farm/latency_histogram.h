@@ -24,6 +24,7 @@ class LatencyHistogram {
   // Latency at quantile q in [0, 1] over every request (missing ones rank last); returns
   // +inf (as a huge value, kMissingUs) when q falls among the missing.
   double QuantileUs(double q) const;
+  double QuantileMs(double q) const { return QuantileUs(q) / 1000.0; }
   double max_us() const { return static_cast<double>(max_); }
   double mean_us() const { return count_ ? static_cast<double>(sum_) / count_ : 0.0; }
   static constexpr double kMissingUs = 1e12;
