@@ -93,6 +93,7 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
   for (size_t c = 0; c < result.cells.size(); ++c)
     for (int s = 0; s < config.seeds(); ++s) jobs.push_back({c, config.seed() + s});
   std::vector<std::vector<EpisodeResult>> per_cell(result.cells.size());
+  std::vector<std::vector<uint64_t>> seeds_of(result.cells.size());  // parallel to per_cell
   std::atomic<size_t> next{0};
   std::mutex mu;
   std::exception_ptr failure;
@@ -109,6 +110,7 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
         EpisodeResult r = RunEpisode(*world, *controller, spec);
         std::lock_guard<std::mutex> lock(mu);
         per_cell[jobs[j].cell].push_back(std::move(r));
+        seeds_of[jobs[j].cell].push_back(jobs[j].seed);
       }
     } catch (...) {
       std::lock_guard<std::mutex> lock(mu);
@@ -132,8 +134,19 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
     double settle = 0;
     int settle_n = 0;
     cell.gait_match_min = 1.0;
-    for (const auto& r : runs) {
+    for (size_t e = 0; e < runs.size(); ++e) {
+      const auto& r = runs[e];
       const auto& m = r.metrics;
+      EpisodeSummary ep;
+      ep.seed = seeds_of[c][e];
+      ep.ground_friction = r.randomization.ground_friction;
+      ep.joint_friction = r.randomization.joint_friction;
+      ep.added_base_mass = r.randomization.added_base_mass;
+      ep.survived = m.survived;
+      ep.fall_reason = r.fall_reason;
+      ep.mean_velocity = m.mean_velocity[cell.axis];
+      ep.gait_match = m.gait_match;
+      cell.episodes.push_back(ep);
       cell.survived += m.survived;
       cell.mean_velocity += m.mean_velocity[cell.axis] / runs.size();
       cell.rms_error += m.rms_error[cell.axis] / runs.size();
@@ -148,6 +161,8 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
         ++settle_n;
       }
     }
+    std::sort(cell.episodes.begin(), cell.episodes.end(),
+              [](const EpisodeSummary& a, const EpisodeSummary& b) { return a.seed < b.seed; });
     if (settle_n) cell.settle_cycles = settle / settle_n;
     cell.mean_error = cell.mean_velocity - cell.command;
     std::vector<std::string> why;
@@ -204,11 +219,22 @@ std::string TableJson(const TableResult& t, const proto::EvalConfig& config) {
         "\"slope_deg\": {}, \"seeds\": {}, \"survived\": {}, \"mean_velocity\": {}, "
         "\"mean_error\": {}, \"worst_error\": {}, \"rms_error\": {}, \"gait_match\": {}, "
         "\"gait_match_min\": {}, \"foot_slip\": {}, \"settle_cycles\": {}, \"pass\": {}, "
-        "\"why\": \"{}\"}}{}\n",
+        "\"why\": \"{}\",\n     \"episodes\": [",
         c.robot, c.gait, c.case_name, c.axis, num(c.command), num(c.slope_deg), c.seeds,
         c.survived, num(c.mean_velocity), num(c.mean_error), num(c.worst_error), num(c.rms_error),
         num(c.gait_match), num(c.gait_match_min), num(c.foot_slip), num(c.settle_cycles),
-        c.pass ? "true" : "false", c.why, i + 1 < t.cells.size() ? "," : "");
+        c.pass ? "true" : "false", c.why);
+    for (size_t e = 0; e < c.episodes.size(); ++e) {
+      const auto& ep = c.episodes[e];
+      o += fmt::format(
+          "{}\n      {{\"seed\": {}, \"ground_friction\": {}, \"joint_friction\": {}, "
+          "\"added_base_mass\": {}, \"survived\": {}, \"fall\": \"{}\", \"mean_velocity\": {}, "
+          "\"gait_match\": {}}}",
+          e ? "," : "", ep.seed, num(ep.ground_friction), num(ep.joint_friction),
+          num(ep.added_base_mass), ep.survived ? "true" : "false", ep.fall_reason,
+          num(ep.mean_velocity), num(ep.gait_match));
+    }
+    o += fmt::format("]}}{}\n", i + 1 < t.cells.size() ? "," : "");
   }
   o += "  ]\n}\n";
   return o;

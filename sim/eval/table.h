@@ -4,6 +4,7 @@
 // Thread-safety: EvaluateTable is called from one thread; the factory is called from workers.
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -19,6 +20,18 @@ using ControllerFactory = std::function<std::unique_ptr<Controller>()>;
 // Reference gait frequency (Hz) for a robot, gait and slope (deg): the schedule the gait match
 // compares with when the controller has no clock of its own, and the settle time's cycle.
 using FrequencyFn = std::function<double(const std::string& robot, Gait gait, double slope_deg)>;
+
+// One episode of a cell: its seed, the randomisation it drew and what it did.
+struct EpisodeSummary {
+  uint64_t seed = 0;
+  double ground_friction = 0;   // static coefficient
+  double joint_friction = 0;    // N m
+  double added_base_mass = 0;   // kg
+  bool survived = false;
+  std::string fall_reason;      // empty when it survived
+  double mean_velocity = 0;     // steady-part mean on the cell's axis
+  double gait_match = 0;
+};
 
 struct CellResult {
   std::string robot, gait, case_name;  // gait "sequence" for the transition case
@@ -37,6 +50,7 @@ struct CellResult {
   double wall_s = 0;           // s of worker time in this cell
   bool pass = false;           // 100 % survival, |mean error| <= tolerance, match >= 0.85
   std::string why;             // what failed, when !pass
+  std::vector<EpisodeSummary> episodes;  // in seed order
 };
 
 struct TableResult {

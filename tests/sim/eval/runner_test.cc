@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "sim/eval/table.h"
 #include "sim/world/world.h"
 #include "tests/support/log_checked_test.h"
 
@@ -102,6 +103,37 @@ TEST_F(RunnerTest, RefusesAnEmptyCommandList) {
   sim::World world(spec.world);
   Recorder c;
   EXPECT_THROW(RunEpisode(world, c, spec), std::invalid_argument);
+}
+
+TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
+  proto::EvalConfig config;
+  config.set_robots("go1");
+  config.set_gaits("trot");
+  config.set_cases("flat");
+  config.set_seeds(3);
+  config.set_duration(4);  // the shortest the table accepts
+  config.set_workers(2);
+  const TableResult t = EvaluateTable(
+      config, [] { return std::make_unique<Recorder>(); },
+      [](const std::string&, Gait, double) { return 2.0; });
+  ASSERT_EQ(t.cells.size(), 1u);
+  const CellResult& c = t.cells[0];
+  ASSERT_EQ(c.episodes.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    const EpisodeSummary& e = c.episodes[i];
+    EXPECT_EQ(e.seed, config.seed() + i);  // in seed order, whichever worker finished first
+    EXPECT_GE(e.ground_friction, 0.4);
+    EXPECT_LE(e.ground_friction, 1.0);
+    EXPECT_EQ(e.survived, e.fall_reason.empty());
+  }
+  // Randomised: the seeds drew different worlds.
+  EXPECT_NE(c.episodes[0].ground_friction, c.episodes[1].ground_friction);
+  int survived = 0;
+  for (const auto& e : c.episodes) survived += e.survived;
+  EXPECT_EQ(survived, c.survived);
+  const std::string json = TableJson(t, config);
+  EXPECT_NE(json.find("\"episodes\": ["), std::string::npos);
+  EXPECT_NE(json.find("{\"seed\": " + std::to_string(config.seed() + 2)), std::string::npos);
 }
 
 }  // namespace
