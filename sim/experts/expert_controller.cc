@@ -34,7 +34,6 @@ constexpr const char* kDefaultConfig = R"pb(
   overrides { robot: "stoch4" gait: "trot" params { frequency: 2.7 } }
   overrides { robot: "stoch5" gait: "trot" params { frequency: 2.5 } }
   overrides { robot: "stoch5" gait: "" params { lateral_foothold_gain: 0.13 } }
-  overrides { robot: "stoch5" gait: "bound" terrain: "slope" params { frequency: 4.1 } }
   # Uphill pronk (random search over the three robots, 2 seeds x 8 s; confirmed on 4 x 10 s:
   # Go1 match 0.79 -> 0.88, Stoch 5 0.75 -> 0.89): a larger downhill foot shift, the nose held
   # 2.5 degrees below the slope, a lower swing that ends below the nominal height, a faster
@@ -62,6 +61,19 @@ constexpr const char* kDefaultConfig = R"pb(
     frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
   overrides { robot: "stoch5" gait: "pace" terrain: "slope" params {
     frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
+  # Uphill bound (random search per robot: 2 seeds x 8 s from seed 5000 to screen, 6 x 12 s from
+  # 6000 to confirm; held out: 10 x 20 s from 7000): softer joints (kp x 0.43-0.7: the stiff
+  # stance pair bounced off at touch-down, its feet unloaded and slipped), feet shifted further
+  # downhill (slope_shift 1.8-2.2) against the nose-up moment of the uphill push, a longer
+  # late-stance push, the swing aimed in the measured pitch. Go1 is also searched on the
+  # low-friction seeds (static friction 0.41-0.44), where it nose-dived while sliding back.
+  overrides { robot: "stoch4" gait: "bound" terrain: "slope" params {
+    push: 0.0865 push_start: 0.4422 swing_pitch_compensation: 1.0436 kp_scale: 0.4294
+    slope_shift: 1.8 height: 0.8322 foothold_gain: 0.0591 lead: 0.0283 swing_height: 0.0848
+    frequency: 5.5508 touchdown_depth: 0.0348 } }
+  overrides { robot: "stoch5" gait: "bound" terrain: "slope" params {
+    frequency: 4.1 push: 0.0843 swing_pitch_compensation: 0.763 kp_scale: 0.7 slope_shift: 2.2
+    swing_height: 0.115 lead: 0.0127 } }
   # Uphill trot: Stoch 4 fell in 4 of 10 seeds (Stoch 5 in 1) from a growing roll-pitch
   # oscillation; roll-rate damping on the stance legs and a lower swing (10 seeds x 20 s: all
   # three robots 10/10, match Go1 0.87, Stoch 4 0.90, Stoch 5 0.88).
