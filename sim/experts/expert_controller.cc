@@ -66,7 +66,13 @@ constexpr const char* kDefaultConfig = R"pb(
   # stance pair bounced off at touch-down, its feet unloaded and slipped), feet shifted further
   # downhill (slope_shift 1.8-2.2) against the nose-up moment of the uphill push, a longer
   # late-stance push, the swing aimed in the measured pitch. Go1 is also searched on the
-  # low-friction seeds (static friction 0.41-0.44), where it nose-dived while sliding back.
+  # low-friction seeds (static friction 0.41-0.44: 8 of them in the confirm set), where it
+  # nose-dived while sliding back; held out: 10 x 20 s from 9000 10/10, vx 0.490, match 0.939,
+  # and 8 other seeds of friction 0.40-0.43 all up (vx 0.29-0.47, match 0.86-0.88).
+  overrides { robot: "go1" gait: "bound" terrain: "slope" params {
+    push: 0.1335 push_start: 0.6772 swing_pitch_compensation: 0.4544 kp_scale: 0.63
+    slope_shift: 2.104 foothold_gain: 0.04 touchdown_depth: 0.04305 height: 0.75 frequency: 4.991
+    swing_height: 0.1494 velocity_integral_gain: 6 pitch_offset: 0.073 } }
   overrides { robot: "stoch4" gait: "bound" terrain: "slope" params {
     push: 0.0865 push_start: 0.4422 swing_pitch_compensation: 1.0436 kp_scale: 0.4294
     slope_shift: 1.8 height: 0.8322 foothold_gain: 0.0591 lead: 0.0283 swing_height: 0.0848

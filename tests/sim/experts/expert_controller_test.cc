@@ -129,6 +129,30 @@ TEST_F(ExpertControllerTest, Stoch4TrotsUpFifteenDegreesOnAHardRandomisedSeed) {
   EXPECT_NEAR(r.metrics.mean_velocity[0], 0.5, 0.15);
 }
 
+// Uphill bound: before its per-robot overrides every robot slid back or crawled (fixed world,
+// 10 s: Go1 vx 0.11, Stoch 4 0.22, Stoch 5 -0.27 m/s). Each must now climb at the commanded 0.5.
+TEST_F(ExpertControllerTest, EveryRobotBoundsUpFifteenDegrees) {
+  for (const char* name : {"go1", "stoch4", "stoch5"}) {
+    SCOPED_TRACE(name);
+    eval::EpisodeSpec spec;
+    spec.world.robot = sim::LoadRobot(name);
+    spec.world.slope_deg = 15;
+    spec.duration_s = 6.0;
+    spec.metrics.steady_after_s = 3.0;
+    eval::CommandSegment seg;
+    seg.command.velocity = {0.5f, 0.f, 0.f};
+    seg.command.gait = Gait::kBound;
+    seg.command.theta = GaitTheta(Gait::kBound);
+    spec.commands.push_back(seg);
+    ExpertController expert;
+    sim::World world(spec.world);
+    const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
+    EXPECT_TRUE(r.metrics.survived) << r.fall_reason << " at " << r.metrics.fall_time << " s";
+    EXPECT_NEAR(r.metrics.mean_velocity[0], 0.5, 0.1);
+    EXPECT_GT(r.metrics.gait_match, 0.8);
+  }
+}
+
 TEST_F(ExpertControllerTest, ActionsAreFiniteAndWithinJointLimits) {
   sim::EpisodeConfig cfg;
   cfg.robot = sim::LoadRobot("stoch5");
