@@ -37,7 +37,7 @@ constexpr const char* kDefaultConfig = R"pb(
   # Uphill pronk (random search over the three robots, 2 seeds x 8 s; confirmed on 4 x 10 s:
   # Go1 match 0.79 -> 0.88, Stoch 5 0.75 -> 0.89): a larger downhill foot shift, the nose held
   # 2.5 degrees below the slope, a lower swing that ends below the nominal height, a faster
-  # velocity integral. Stoch 4 got its own search (0.60 -> 0.78, still short of 0.85).
+  # velocity integral. Stoch 4 has its own override below.
   overrides { robot: "" gait: "pronk" terrain: "slope" params {
     frequency: 4.125 slope_shift: 1.943 pitch_offset: 0.044 swing_height: 0.0818
     push_start: 0.392 pitch_rate_gain: 0.0297 velocity_integral_gain: 3.17 foothold_gain: 0.0506
@@ -46,9 +46,20 @@ constexpr const char* kDefaultConfig = R"pb(
   # size, so the fraction of L shrinks on the longer legs (0.04 m on every robot).
   overrides { robot: "stoch4" gait: "pronk" params { push: 0.06 } }
   overrides { robot: "stoch5" gait: "pronk" params { push: 0.06 } }
+  # Stoch 4 uphill pronk: a cycle of exactly 12 control ticks (50 / 12 Hz). At 4.206 Hz (11.9
+  # ticks) the 50 Hz targets sampled the late-stance push ramp at a stance progress that drifted
+  # by a tick every ~9 cycles, the last push target varied by up to 2x, and so did the flight:
+  # touch-downs came 0-5 ticks late (match 0.78). On whole ticks every hop is the same; with the
+  # feet further downhill, a shallower swing end and a slower velocity integral it locks onto
+  # the schedule (touch-downs on the scheduled tick, the rear feet lift one tick early). Local
+  # search on seeds 3000.. (10 x 20 s), then only the changes that mattered kept (one-at-a-time
+  # reverts on seeds 3000.. and 1000..). 10 x 20 s match: 0.954 (seeds 1000.., the table's),
+  # 0.959 (3000..), 0.949 (5000.., never used to choose); at 6 / 10 / 16 degrees 0.88 / 0.88 /
+  # 0.93 (was 0.83 / 0.81 / 0.77).
   overrides { robot: "stoch4" gait: "pronk" terrain: "slope" params {
-    frequency: 4.206 slope_shift: 1.554 pitch_rate_gain: 0.005 foothold_gain: 0.091
-    kp_scale: 0.908 push: 0.066 lead: 0.026 } }
+    frequency: 4.16666667 slope_shift: 1.98 pitch_rate_gain: 0.005 foothold_gain: 0.091
+    kp_scale: 0.85 push: 0.066 lead: 0.026 swing_height: 0.093 touchdown_depth: 0.021
+    velocity_integral_gain: 2.29 } }
   # Flat bound: stiffer joints so the stance pair follows its 0.1 s sweep (2-seed screens:
   # vx 0.35 -> 0.50 on Go1, 0.21 -> 0.50 on Stoch 5); Go1 also needs more push to turn.
   overrides { robot: "" gait: "bound" terrain: "flat" params { kp_scale: 1.5 } }
