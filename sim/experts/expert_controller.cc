@@ -137,6 +137,7 @@ proto::ExpertGaitParams ResolveParams(const proto::ExpertConfig& config, const s
     if (o.terrain() == "slope" && !sloped) continue;
     MergeParams(o.params(), &p);
   }
+  if (config.description_gains()) p.set_kp_scale(1.0);
   return p;
 }
 

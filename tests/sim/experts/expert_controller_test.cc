@@ -29,6 +29,28 @@ TEST_F(ExpertControllerTest, OverridesApplyByRobotGaitAndTerrainInOrder) {
   EXPECT_EQ(ResolveParams(c, "go1", Gait::kTrot, 15).swing_height(), 0.1);
 }
 
+// description_gains: every cell at the description's PD gains, whatever the tuning scales.
+TEST_F(ExpertControllerTest, DescriptionGainsOverrideEveryStiffnessScale) {
+  proto::ExpertConfig c = DefaultExpertConfig();
+  EXPECT_NE(ResolveParams(c, "go1", Gait::kBound, 0).kp_scale(), 1.0);  // the shipped tuning
+  EXPECT_NE(ResolveParams(c, "go1", Gait::kBound, 15).kp_scale(), 1.0);
+  c.set_description_gains(true);
+  for (const char* robot : {"go1", "stoch4", "stoch5"})
+    for (Gait g : {Gait::kTrot, Gait::kPronk, Gait::kBound, Gait::kPace})
+      for (double slope : {0.0, 15.0}) EXPECT_EQ(ResolveParams(c, robot, g, slope).kp_scale(), 1.0);
+  ExpertController expert(c);
+  sim::EpisodeConfig cfg;
+  cfg.robot = sim::LoadRobot("go1");
+  sim::World world(cfg);
+  expert.Reset(cfg, world.reading());
+  eval::Command cmd;
+  cmd.gait = Gait::kBound;
+  cmd.theta = GaitTheta(Gait::kBound);
+  expert.Act(world.reading(), obs::PolicyInput{}, cmd);
+  JointArray kp{}, kd{};
+  EXPECT_FALSE(expert.PdGains(&kp, &kd));  // the runner keeps the description's gains
+}
+
 TEST_F(ExpertControllerTest, ShippedConfigSetsEveryParameterForEveryCell) {
   const proto::ExpertConfig c = DefaultExpertConfig();
   const auto* d = proto::ExpertGaitParams::descriptor();
