@@ -10,6 +10,8 @@
 #include <sstream>
 #include <thread>
 
+#include <fmt/format.h>
+
 #include "proto/dataset_file.h"
 #include "proto/logging.h"
 #include "proto/textproto.h"
@@ -54,6 +56,7 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
   proto::ExpertConfig expert_config = DefaultExpertConfig();
   // A file is merged over the built-in config (its overrides apply after the built-in ones).
   if (!config.expert_config().empty()) LoadTextProtoFile(config.expert_config(), &expert_config);
+  if (config.description_gains()) expert_config.set_description_gains(true);
 
   // Cells (robot x gait) and their targets.
   const auto all_robots = sim::RobotNames();
@@ -81,11 +84,27 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
     }
   }
 
+  // Cells whose expert runs other PD gains than the description's: their targets assume those.
+  std::string scaled;
+  for (const auto& c : cells)
+    for (double slope : {0.0, config.max_slope()}) {
+      if (slope > 0 && config.flat_fraction() >= 1) continue;
+      const double s = ResolveParams(expert_config, c.robot, c.gait, slope).kp_scale();
+      if (s != 1.0)
+        scaled += fmt::format("{}{} {} {} (kp x{:.2f})", scaled.empty() ? "" : ", ", c.robot,
+                              GaitName(c.gait), slope > 0 ? "slope" : "flat", s);
+    }
+  if (!scaled.empty())
+    log->warn("the expert scales the PD gains in {}: those samples' targets assume the scaled "
+              "gains, which a policy run at the description's gains does not get "
+              "(--description_gains avoids it)", scaled);
+
   std::ostringstream desc;
   desc << "morphd collect: expert " << config.robots() << " x " << config.gaits() << ", "
        << config.samples() << " samples/robot, episodes " << config.episode_s()
        << " s, flat fraction " << config.flat_fraction() << ", slopes 0-" << config.max_slope()
-       << " deg, randomize " << (config.randomize() ? "on" : "off");
+       << " deg, randomize " << (config.randomize() ? "on" : "off")
+       << (expert_config.description_gains() ? ", description gains" : "");
   dataset::Writer writer(config.out(), dataset::Writer::Mode::kCreateOrAppend, desc.str(),
                          config.chunk_samples());
   CollectStats stats;

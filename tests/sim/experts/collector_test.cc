@@ -96,6 +96,22 @@ TEST_F(CollectorTest, ConsecutiveSamplesShareTheHistory) {
   }
 }
 
+// The shipped expert bounds at other PD gains than Go1's description: the collector says so,
+// and with description_gains it keeps the description's gains and says nothing.
+TEST_F(CollectorTest, WarnsOfCellsAtScaledGainsUnlessDescriptionGains) {
+  proto::CollectConfig c = Tiny(20);
+  c.set_gaits("bound");
+  ExpectLog(spdlog::level::warn, "go1 bound flat (kp x1.50), go1 bound slope (kp x0.63)");
+  Collect(c);
+  std::filesystem::remove(path_);
+  const size_t before = Lines().size();
+  c.set_description_gains(true);
+  Collect(c);
+  const auto lines = Lines();
+  for (size_t i = before; i < lines.size(); ++i)
+    EXPECT_EQ(lines[i].text.find("scales the PD gains"), std::string::npos) << lines[i].text;
+}
+
 TEST_F(CollectorTest, RefusesUnknownRobotsAndGaits) {
   proto::CollectConfig c = Tiny(10);
   c.set_robots("go1,spot");
