@@ -55,15 +55,23 @@ constexpr const char* kDefaultConfig = R"pb(
   # search on seeds 3000.. (10 x 20 s), then only the changes that mattered kept (one-at-a-time
   # reverts on seeds 3000.. and 1000..). 10 x 20 s match: 0.954 (seeds 1000.., the table's),
   # 0.959 (3000..), 0.949 (5000.., never used to choose); at 6 / 10 / 16 degrees 0.88 / 0.88 /
-  # 0.93 (was 0.83 / 0.81 / 0.77).
+  # 0.93 (was 0.83 / 0.81 / 0.77). Those were at kp x0.85; at the description's gains (now
+  # the rule) 0.942 on seeds 1000...
   overrides { robot: "stoch4" gait: "pronk" terrain: "slope" params {
     frequency: 4.16666667 slope_shift: 1.98 pitch_rate_gain: 0.005 foothold_gain: 0.091
-    kp_scale: 0.85 push: 0.066 lead: 0.026 swing_height: 0.093 touchdown_depth: 0.021
+    push: 0.066 lead: 0.026 swing_height: 0.093 touchdown_depth: 0.021
     velocity_integral_gain: 2.29 } }
-  # Flat bound: stiffer joints so the stance pair follows its 0.1 s sweep (2-seed screens:
-  # vx 0.35 -> 0.50 on Go1, 0.21 -> 0.50 on Stoch 5); Go1 also needs more push to turn.
-  overrides { robot: "" gait: "bound" terrain: "flat" params { kp_scale: 1.5 } }
+  # Flat bound, at the description's gains (it was kp x1.5 until the gains the learned policy
+  # runs at were made the rule; at those Go1 and Stoch 4 still pass, 10 x 20 s: vx 0.488 / 0.499,
+  # match 0.900 / 0.897). Go1 needs more push to turn. Stoch 5 at its gains crawled (vx 0.227):
+  # random search (2 x 8 s from seed 5000, confirm 6 x 12 s from 6000; held out 10 x 20 s from
+  # 7000: flat vx 0.470 / match 0.919, lateral 0.299 / 0.923, yaw 0.474 / 0.922) found a slower,
+  # higher-stepping bound with pitch-rate damping and the nose 3.4 degrees up.
   overrides { robot: "go1" gait: "bound" terrain: "flat" params { push: 0.06 } }
+  overrides { robot: "stoch5" gait: "bound" terrain: "flat" params {
+    frequency: 4.644 push: 0.04378 push_start: 0.248 swing_height: 0.1935 height: 0.8284
+    pitch_offset: -0.06 pitch_rate_gain: 0.009705 foothold_gain: 0.05136 lead: 0.03038
+    velocity_integral_gain: 2.728 } }
   # Uphill pace on the two Stoch robots (random search, 2 seeds x 8 s, confirmed on 5 x 12 s):
   # more downhill foot shift against the nose-up moment of the uphill ground force, roll-rate
   # damping, a lower swing.
@@ -88,9 +96,13 @@ constexpr const char* kDefaultConfig = R"pb(
     push: 0.0865 push_start: 0.4422 swing_pitch_compensation: 1.0436 kp_scale: 0.4294
     slope_shift: 1.8 height: 0.8322 foothold_gain: 0.0591 lead: 0.0283 swing_height: 0.0848
     frequency: 5.5508 touchdown_depth: 0.0348 } }
+  # Stoch 5 searched again at its description's gains (held out 10 x 20 s from 7000: vx 0.503,
+  # match 0.929; 4 seeds of friction 0.40-0.41 up at vx 0.51); Go1 and Stoch 4 did not get there
+  # at theirs (best Go1 match 0.77, Stoch 4 7/8 survive, match 0.63), so they keep theirs softer.
   overrides { robot: "stoch5" gait: "bound" terrain: "slope" params {
-    frequency: 4.1 push: 0.0843 swing_pitch_compensation: 0.763 kp_scale: 0.7 slope_shift: 2.2
-    swing_height: 0.115 lead: 0.0127 } }
+    frequency: 4.1 push: 0.09163 swing_pitch_compensation: 0.763 slope_shift: 2.2
+    swing_height: 0.08733 lead: 0.01747 velocity_integral_gain: 1.893 height: 0.9046
+    touchdown_depth: 0.04974 foothold_gain: 0.07211 } }
   # Uphill trot: Stoch 4 fell in 4 of 10 seeds (Stoch 5 in 1) from a growing roll-pitch
   # oscillation; roll-rate damping on the stance legs and a lower swing (10 seeds x 20 s: all
   # three robots 10/10, match Go1 0.87, Stoch 4 0.90, Stoch 5 0.88).

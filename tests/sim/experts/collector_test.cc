@@ -96,12 +96,12 @@ TEST_F(CollectorTest, ConsecutiveSamplesShareTheHistory) {
   }
 }
 
-// The shipped expert bounds at other PD gains than Go1's description: the collector says so,
+// The shipped expert bounds uphill at other PD gains than Go1's description: the collector says so,
 // and with description_gains it keeps the description's gains and says nothing.
 TEST_F(CollectorTest, WarnsOfCellsAtScaledGainsUnlessDescriptionGains) {
   proto::CollectConfig c = Tiny(20);
   c.set_gaits("bound");
-  ExpectLog(spdlog::level::warn, "go1 bound flat (kp x1.50), go1 bound slope (kp x0.63)");
+  ExpectLog(spdlog::level::warn, "scales the PD gains in go1 bound slope (kp x0.63):");
   Collect(c);
   std::filesystem::remove(path_);
   const size_t before = Lines().size();

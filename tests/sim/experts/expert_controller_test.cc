@@ -32,8 +32,8 @@ TEST_F(ExpertControllerTest, OverridesApplyByRobotGaitAndTerrainInOrder) {
 // description_gains: every cell at the description's PD gains, whatever the tuning scales.
 TEST_F(ExpertControllerTest, DescriptionGainsOverrideEveryStiffnessScale) {
   proto::ExpertConfig c = DefaultExpertConfig();
-  EXPECT_NE(ResolveParams(c, "go1", Gait::kBound, 0).kp_scale(), 1.0);  // the shipped tuning
-  EXPECT_NE(ResolveParams(c, "go1", Gait::kBound, 15).kp_scale(), 1.0);
+  EXPECT_NE(ResolveParams(c, "go1", Gait::kBound, 15).kp_scale(), 1.0);  // the shipped tuning
+  EXPECT_NE(ResolveParams(c, "stoch4", Gait::kBound, 15).kp_scale(), 1.0);
   c.set_description_gains(true);
   for (const char* robot : {"go1", "stoch4", "stoch5"})
     for (Gait g : {Gait::kTrot, Gait::kPronk, Gait::kBound, Gait::kPace})
@@ -41,6 +41,7 @@ TEST_F(ExpertControllerTest, DescriptionGainsOverrideEveryStiffnessScale) {
   ExpertController expert(c);
   sim::EpisodeConfig cfg;
   cfg.robot = sim::LoadRobot("go1");
+  cfg.slope_deg = 15;
   sim::World world(cfg);
   expert.Reset(cfg, world.reading());
   eval::Command cmd;
