@@ -5,6 +5,7 @@
 #include "proto/textproto.h"
 #include "sim/eval/runner.h"
 #include "sim/world/world.h"
+#include "tests/sim/experts/uphill_episode.h"
 #include "tests/support/log_checked_test.h"
 
 namespace morphd::experts {
@@ -132,19 +133,7 @@ TEST_F(ExpertControllerTest, GaitChangeSnapsAWholeTickCycleOntoTheGrid) {
 // fell at 2.2 s from a growing roll-pitch oscillation before the uphill trot got roll-rate
 // damping; it must now stay up and keep walking for 4 s.
 TEST_F(ExpertControllerTest, Stoch4TrotsUpFifteenDegreesOnAHardRandomisedSeed) {
-  eval::EpisodeSpec spec;
-  spec.world.robot = sim::LoadRobot("stoch4");
-  spec.world.slope_deg = 15;
-  spec.world.randomize = true;
-  spec.world.ranges.push_probability = 0.0;  // as morphd eval (no pushes)
-  spec.world.seed = 1007;
-  spec.duration_s = 4.0;
-  spec.metrics.steady_after_s = 2.0;
-  eval::CommandSegment seg;
-  seg.command.velocity = {0.5f, 0.f, 0.f};
-  seg.command.gait = Gait::kTrot;
-  seg.command.theta = GaitTheta(Gait::kTrot);
-  spec.commands.push_back(seg);
+  const eval::EpisodeSpec spec = UphillSpec("stoch4", Gait::kTrot, 4.0, 1007);
   ExpertController expert;
   sim::World world(spec.world);
   const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
@@ -157,16 +146,7 @@ TEST_F(ExpertControllerTest, Stoch4TrotsUpFifteenDegreesOnAHardRandomisedSeed) {
 TEST_F(ExpertControllerTest, EveryRobotBoundsUpFifteenDegrees) {
   for (const char* name : {"go1", "stoch4", "stoch5"}) {
     SCOPED_TRACE(name);
-    eval::EpisodeSpec spec;
-    spec.world.robot = sim::LoadRobot(name);
-    spec.world.slope_deg = 15;
-    spec.duration_s = 6.0;
-    spec.metrics.steady_after_s = 3.0;
-    eval::CommandSegment seg;
-    seg.command.velocity = {0.5f, 0.f, 0.f};
-    seg.command.gait = Gait::kBound;
-    seg.command.theta = GaitTheta(Gait::kBound);
-    spec.commands.push_back(seg);
+    const eval::EpisodeSpec spec = UphillSpec(name, Gait::kBound, 6.0);
     ExpertController expert;
     sim::World world(spec.world);
     const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);

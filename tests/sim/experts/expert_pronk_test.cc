@@ -3,6 +3,7 @@
 #include "sim/eval/runner.h"
 #include "sim/experts/expert_controller.h"
 #include "sim/world/world.h"
+#include "tests/sim/experts/uphill_episode.h"
 #include "tests/support/log_checked_test.h"
 
 namespace morphd::experts {
@@ -14,25 +15,13 @@ using ExpertPronkTest = testing::LogCheckedTest;
 // a cycle) its touch-downs drifted 0-5 ticks late and the contact match over 3-6 s was 0.77; on
 // a cycle of exactly 12 ticks every hop is the same and it holds the schedule (0.96 measured).
 TEST_F(ExpertPronkTest, Stoch4PronksUpFifteenDegreesOnTheSchedule) {
-  eval::EpisodeSpec spec;
-  spec.world.robot = sim::LoadRobot("stoch4");
-  spec.world.slope_deg = 15;
-  spec.world.randomize = true;
-  spec.world.ranges.push_probability = 0.0;  // as morphd eval (no pushes)
-  spec.world.seed = 1002;
-  spec.duration_s = 6.0;
-  spec.metrics.steady_after_s = 3.0;
+  eval::EpisodeSpec spec = UphillSpec("stoch4", Gait::kPronk, 6.0, 1002);
   ExpertController expert;
   sim::World world(spec.world);
   expert.Reset(spec.world, world.reading());
   const double ticks = 1.0 / (expert.Frequency(Gait::kPronk) * spec.world.options.control_dt);
   EXPECT_NEAR(ticks, 12.0, 1e-6);
-  eval::CommandSegment seg;
-  seg.command.velocity = {0.5f, 0.f, 0.f};
-  seg.command.gait = Gait::kPronk;
-  seg.command.theta = GaitTheta(Gait::kPronk);
-  seg.gait_frequency = expert.Frequency(Gait::kPronk);
-  spec.commands.push_back(seg);
+  spec.commands[0].gait_frequency = expert.Frequency(Gait::kPronk);
   const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
   EXPECT_TRUE(r.metrics.survived) << r.fall_reason << " at " << r.metrics.fall_time << " s";
   EXPECT_NEAR(r.metrics.mean_velocity[0], 0.5, 0.1);
