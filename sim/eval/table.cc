@@ -8,6 +8,7 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -92,8 +93,8 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
   std::vector<Job> jobs;
   for (size_t c = 0; c < result.cells.size(); ++c)
     for (int s = 0; s < config.seeds(); ++s) jobs.push_back({c, config.seed() + s});
-  std::vector<std::vector<EpisodeResult>> per_cell(result.cells.size());
-  std::vector<std::vector<uint64_t>> seeds_of(result.cells.size());  // parallel to per_cell
+  // Per cell: (seed, result) of each episode, in the order the workers finished them.
+  std::vector<std::vector<std::pair<uint64_t, EpisodeResult>>> per_cell(result.cells.size());
   std::atomic<size_t> next{0};
   std::mutex mu;
   std::exception_ptr failure;
@@ -109,8 +110,7 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
         if (!world) world = std::make_unique<sim::World>(spec.world);
         EpisodeResult r = RunEpisode(*world, *controller, spec);
         std::lock_guard<std::mutex> lock(mu);
-        per_cell[jobs[j].cell].push_back(std::move(r));
-        seeds_of[jobs[j].cell].push_back(jobs[j].seed);
+        per_cell[jobs[j].cell].emplace_back(jobs[j].seed, std::move(r));
       }
     } catch (...) {
       std::lock_guard<std::mutex> lock(mu);
@@ -134,11 +134,10 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
     double settle = 0;
     int settle_n = 0;
     cell.gait_match_min = 1.0;
-    for (size_t e = 0; e < runs.size(); ++e) {
-      const auto& r = runs[e];
+    for (const auto& [seed, r] : runs) {
       const auto& m = r.metrics;
       EpisodeSummary ep;
-      ep.seed = seeds_of[c][e];
+      ep.seed = seed;
       ep.ground_friction = r.randomization.ground_friction;
       ep.joint_friction = r.randomization.joint_friction;
       ep.added_base_mass = r.randomization.added_base_mass;

@@ -81,7 +81,8 @@ constexpr const char* kDefaultConfig = R"pb(
   overrides { robot: "stoch5" gait: "pace" terrain: "slope" params {
     frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
   # Uphill bound (random search per robot: 2 seeds x 8 s from seed 5000 to screen, 6 x 12 s from
-  # 6000 to confirm; held out: 10 x 20 s from 7000): softer joints (kp x 0.43-0.7: the stiff
+  # 6000 to confirm; held out: 10 x 20 s from 7000): softer joints (Go1 / Stoch 4 kp x 0.63 /
+  # 0.43; Stoch 5 first x0.7, then searched again at x1, below: the stiff
   # stance pair bounced off at touch-down, its feet unloaded and slipped), feet shifted further
   # downhill (slope_shift 1.8-2.2) against the nose-up moment of the uphill push, a longer
   # late-stance push, the swing aimed in the measured pitch. Go1 is also searched on the
