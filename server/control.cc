@@ -3,6 +3,7 @@
 #include <asio/post.hpp>
 #include <asio/write.hpp>
 #include <sodium.h>
+#include <spdlog/fmt/fmt.h>
 
 #include <chrono>
 #include <cmath>
@@ -38,8 +39,12 @@ const char* RefusalName(proto::RefusalCode c) {
 }  // namespace
 
 ControlConnection::ControlConnection(asio::ip::tcp::socket socket, ServerCore* core,
-                                     uint64_t number)
-    : socket_(std::move(socket)), timer_(socket_.get_executor()), core_(core), number_(number) {
+                                     uint64_t number, std::string address)
+    : socket_(std::move(socket)),
+      timer_(socket_.get_executor()),
+      core_(core),
+      number_(number),
+      address_(std::move(address)) {
   std::error_code ec;
   const auto ep = socket_.remote_endpoint(ec);
   peer_ = ec ? std::string("?") : ep.address().to_string() + ":" + std::to_string(ep.port());
@@ -47,7 +52,13 @@ ControlConnection::ControlConnection(asio::ip::tcp::socket socket, ServerCore* c
   socket_.set_option(asio::socket_base::keep_alive(true), ec);
 }
 
-ControlConnection::~ControlConnection() = default;
+ControlConnection::~ControlConnection() { LeavePending(); }
+
+void ControlConnection::LeavePending() {
+  if (!pending_) return;
+  pending_ = false;
+  core_->RemovePending(address_);
+}
 
 void ControlConnection::Start() {
   {
@@ -62,13 +73,17 @@ void ControlConnection::Start() {
 
 void ControlConnection::Send(const proto::ControlMessage& m) {
   asio::post(socket_.get_executor(), [self = shared_from_this(), m] {
-    if (self->state_ == State::kSession || self->state_ == State::kAwaitHello) self->Queue(m);
+    if (self->state_ == State::kSession) self->Queue(m);
   });
 }
 
-void ControlConnection::SendAndClose(const proto::ControlMessage& m) {
-  asio::post(socket_.get_executor(), [self = shared_from_this(), m] {
+void ControlConnection::SendAndClose(const proto::ControlMessage& m, proto::RefusalCode refusal) {
+  asio::post(socket_.get_executor(), [self = shared_from_this(), m, refusal] {
     if (self->state_ == State::kClosed || self->state_ == State::kClosing) return;
+    if (self->state_ == State::kAwaitHello) {
+      self->Refuse(refusal, m.has_goodbye() ? m.goodbye().reason() : "closing");
+      return;
+    }
     self->Queue(m);
     self->state_ = State::kClosing;
     self->ArmTimer(1000);  // a peer that does not read its goodbye is cut off
@@ -187,8 +202,13 @@ void ControlConnection::OnHello(const proto::Hello& h) {
     Refuse(proto::REFUSAL_INVALID_PROFILE, e);
     return;
   }
-  if (!(std::isfinite(h.requested_deadline_ms()) && h.requested_deadline_ms() >= 0)) {
-    Refuse(proto::REFUSAL_MALFORMED, "requested_deadline_ms must be a finite number >= 0");
+  const double deadline = cfg.scheduler().deadline_ms();
+  const double asked = h.requested_deadline_ms();
+  if (!(asked == 0 || (std::isfinite(asked) && asked >= cfg.min_deadline_ms()))) {
+    Refuse(proto::REFUSAL_MALFORMED,
+           fmt::format("requested_deadline_ms {} is outside the range [{}, {}] ms (0 = the "
+                       "server's {} ms; more is granted as {})",
+                       asked, cfg.min_deadline_ms(), deadline, deadline, deadline));
     return;
   }
   auto s = std::make_shared<Session>();
@@ -198,9 +218,8 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   s->profile_vector = ProfileVector(h.profile());
   s->client_name = h.client_name().substr(0, 128);
   s->robot_name = h.robot_name().substr(0, 64);
-  const double deadline = cfg.scheduler().deadline_ms();
-  s->deadline_ms = h.requested_deadline_ms() > 0 ? std::min(h.requested_deadline_ms(), deadline)
-                                                 : deadline;
+  s->deadline_ms = asked > 0 ? std::min(asked, deadline) : deadline;
+  s->own_deadline = s->deadline_ms < deadline;
   if (!core_->sessions.Add(s, static_cast<size_t>(cfg.max_sessions()))) {
     Refuse(proto::REFUSAL_SERVER_FULL,
            "server full (" + std::to_string(cfg.max_sessions()) + " sessions)");
@@ -208,6 +227,7 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   }
   session_ = s;
   state_ = State::kSession;
+  LeavePending();
   core_->metrics.sessions.fetch_add(1);
   const auto opts = core_->scheduler->options();
   proto::ControlMessage out;
@@ -306,6 +326,7 @@ void ControlConnection::ArmTimer(int ms) {
 void ControlConnection::CloseNow(const std::string& why) {
   if (state_ == State::kClosed) return;
   state_ = State::kClosed;
+  LeavePending();
   if (session_) {
     core_->sessions.Remove(session_->id);
     core_->metrics.sessions.fetch_sub(1);

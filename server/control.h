@@ -2,7 +2,9 @@
 // (proto/wire.h FrameReader), answers a Hello with a SessionInfo or a typed Refusal, keeps the
 // session with heartbeats and health, sends notices, and ends the session on Goodbye, close,
 // a malformed or oversized frame, a write queue the peer does not drain, or silence beyond
-// the hello / session timeout (half-open peers).
+// the hello / session timeout (half-open peers). Until its Hello is answered with a session the
+// connection holds a place in ServerCore's bound on pending connections (Server::Accept took
+// it); notices go only to connections with a session.
 //
 // Thread-safety: every handler runs on the connection's strand (the socket's executor); Send()
 // and Close() may be called from any thread (they post onto the strand). Never throws out of
@@ -24,11 +26,16 @@ namespace morphd::server {
 
 class ControlConnection : public std::enable_shared_from_this<ControlConnection> {
  public:
-  ControlConnection(asio::ip::tcp::socket socket, ServerCore* core, uint64_t number);
+  // `address`: the peer's IP, whose pending place the caller took (ServerCore::AddPending).
+  ControlConnection(asio::ip::tcp::socket socket, ServerCore* core, uint64_t number,
+                    std::string address);
   ~ControlConnection();
   void Start();
-  void Send(const proto::ControlMessage& m);         // thread-safe
-  void SendAndClose(const proto::ControlMessage& m);  // thread-safe: flushes, then closes
+  // Thread-safe; dropped unless the connection has an open session (notices, acks).
+  void Send(const proto::ControlMessage& m);
+  // Thread-safe: flushes, then closes. A connection without a session gets `refusal` instead
+  // (the first frame a robot reads is always SessionInfo or Refusal).
+  void SendAndClose(const proto::ControlMessage& m, proto::RefusalCode refusal);
 
  private:
   enum class State { kAwaitHello, kSession, kClosing, kClosed };
@@ -41,12 +48,14 @@ class ControlConnection : public std::enable_shared_from_this<ControlConnection>
   void Write();
   void ArmTimer(int ms);
   void CloseNow(const std::string& why);
+  void LeavePending();
 
   asio::ip::tcp::socket socket_;
   asio::steady_timer timer_;
   ServerCore* core_;
   const uint64_t number_;
-  std::string peer_;
+  std::string address_, peer_;
+  bool pending_ = true;  // holds a place in the bound before Hello
   State state_ = State::kAwaitHello;
   std::array<char, 4096> read_buf_;
   wire::FrameReader reader_;

@@ -162,6 +162,13 @@ std::string Metrics::Render() const {
   counter("morphd_row_steps_total", "Rows advanced by one denoising step, summed.", row_steps.load());
   counter("morphd_model_reloads_total", "Hot model reloads.", model_reloads.load());
   counter("morphd_refusals_total", "Hellos refused.", refusals.load());
+  counter("morphd_accept_errors_total", "Control-plane accept() failures (descriptors, memory).",
+          accept_errors.load());
+  counter("morphd_connections_refused_total",
+          "Connections refused at once: too many awaiting a Hello (per address or in total).",
+          connections_refused.load());
+  gauge("morphd_pending_connections", "Control connections that have not opened a session yet.",
+        pending_connections.load());
   gauge("morphd_sessions", "Open sessions.", sessions.load());
   gauge("morphd_in_flight_rows", "Rows in the batch now.", in_flight.load());
   gauge("morphd_queued_requests", "Requests waiting for a row.", queued.load());

@@ -68,6 +68,9 @@ class Metrics {
   std::atomic<uint64_t> row_steps{0};       // rows advanced, summed over passes
   std::atomic<uint64_t> model_reloads{0};
   std::atomic<uint64_t> refusals{0};        // Hellos refused
+  std::atomic<uint64_t> accept_errors{0};   // accept() failures (EMFILE, ENFILE, ...)
+  std::atomic<uint64_t> connections_refused{0};  // over the bound on connections before Hello
+  std::atomic<int64_t> pending_connections{0};   // connections without a session yet (gauge)
   std::atomic<int64_t> sessions{0};         // open sessions (gauge)
   std::atomic<int64_t> in_flight{0};        // rows in the batch (gauge)
   std::atomic<int64_t> queued{0};           // requests waiting for a row (gauge)

@@ -110,7 +110,35 @@ void ServerCore::GoodbyeAll(const std::string& reason) {
   bye.mutable_goodbye()->set_reason(reason);
   std::lock_guard<std::mutex> lock(connections_mutex);
   for (auto& [n, w] : connections)
-    if (auto c = w.lock()) c->SendAndClose(bye);
+    if (auto c = w.lock()) c->SendAndClose(bye, proto::REFUSAL_SHUTTING_DOWN);
+}
+
+bool ServerCore::AddPending(const std::string& address, std::string* why) {
+  std::lock_guard<std::mutex> lock(pending.mutex);
+  if (pending.total >= config.max_pending_connections()) {
+    *why = "too many connections awaiting a Hello (" +
+           std::to_string(config.max_pending_connections()) + " in total)";
+    return false;
+  }
+  int& mine = pending.by_address[address];
+  if (mine >= config.max_pending_per_address()) {
+    *why = "too many connections awaiting a Hello from " + address + " (" +
+           std::to_string(config.max_pending_per_address()) + ")";
+    return false;
+  }
+  ++mine;
+  ++pending.total;
+  metrics.pending_connections.store(pending.total, std::memory_order_relaxed);
+  return true;
+}
+
+void ServerCore::RemovePending(const std::string& address) {
+  std::lock_guard<std::mutex> lock(pending.mutex);
+  auto it = pending.by_address.find(address);
+  if (it == pending.by_address.end()) return;
+  if (--it->second <= 0) pending.by_address.erase(it);
+  --pending.total;
+  metrics.pending_connections.store(pending.total, std::memory_order_relaxed);
 }
 
 size_t ServerCore::open_connections() {
@@ -125,7 +153,8 @@ Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::P
       acceptor_(io_),
       metrics_acceptor_(io_),
       udp_(io_),
-      load_timer_(io_) {
+      load_timer_(io_),
+      accept_timer_(io_) {
   core_.config = config;
   if (config.net_threads() < 1 || config.net_threads() > 64)
     throw ConfigError("net_threads must be in 1..64, got " + std::to_string(config.net_threads()));
@@ -133,6 +162,11 @@ Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::P
     throw ConfigError("max_sessions must be >= 1, got " + std::to_string(config.max_sessions()));
   if (config.session_timeout_ms() < 10 || config.hello_timeout_ms() < 10)
     throw ConfigError("session_timeout_ms and hello_timeout_ms must be >= 10");
+  if (config.max_pending_connections() < 1 || config.max_pending_per_address() < 1)
+    throw ConfigError("max_pending_connections and max_pending_per_address must be >= 1");
+  if (!(config.min_deadline_ms() > 0 && config.min_deadline_ms() <= config.scheduler().deadline_ms()))
+    throw ConfigError("min_deadline_ms must be in (0, scheduler.deadline_ms], got " +
+                      std::to_string(config.min_deadline_ms()));
   core_.scheduler = std::make_unique<Scheduler>(config.scheduler(), std::move(policy),
                                                 &core_.metrics, this);
   core_.scheduler->SetReloadCallback([this](const std::string& identity) {
@@ -183,14 +217,76 @@ void Server::Start() {
 
 void Server::Accept() {
   acceptor_.async_accept(asio::make_strand(io_), [this](const std::error_code& ec, tcp::socket s) {
+    if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
     if (ec) {
-      if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
-      log::Get("server")->warn("accept failed: {}", ec.message());
-    } else {
-      std::make_shared<ControlConnection>(std::move(s), &core_, core_.next_connection++)->Start();
+      OnAcceptError(ec);
+      return;
     }
+    accept_backoff_ms_ = 0;
+    Admit(std::move(s));
     Accept();
   });
+}
+
+void Server::Admit(tcp::socket s) {
+  std::error_code ec;
+  const auto ep = s.remote_endpoint(ec);
+  const std::string address = ec ? std::string("?") : ep.address().to_string();
+  std::string why;
+  if (core_.AddPending(address, &why)) {
+    std::make_shared<ControlConnection>(std::move(s), &core_, core_.next_connection++, address)
+        ->Start();
+    return;
+  }
+  // Over the bound: one refusal frame if the socket takes it now, then closed; no read, no timer.
+  core_.metrics.connections_refused.fetch_add(1, std::memory_order_relaxed);
+  proto::ControlMessage m;
+  m.mutable_refusal()->set_code(proto::REFUSAL_SERVER_FULL);
+  m.mutable_refusal()->set_message(why);
+  std::string frame;
+  wire::AppendFrame(m, &frame);
+  (void)::send(s.native_handle(), frame.data(), frame.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+  s.shutdown(tcp::socket::shutdown_both, ec);
+  s.close(ec);
+  if (refused_log_.Allow(Clock::now()))
+    log::Get("server")->warn("connection refused: {}{}", why, refused_log_.Suppressed());
+}
+
+void Server::OnAcceptError(const std::error_code& ec) {
+  core_.metrics.accept_errors.fetch_add(1, std::memory_order_relaxed);
+  if (accept_log_.Allow(Clock::now()))
+    log::Get("server")->warn("accept failed: {}{}", ec.message(), accept_log_.Suppressed());
+  // Out of descriptors or memory, the pending connection stays in the backlog and accept fails
+  // again at once: wait (10 ms doubling to 1 s) instead of spinning. Other errors concern only
+  // the one connection (it was reset before we took it): go on.
+  const int e = ec.value();
+  const bool resources = ec.category() == asio::system_category() &&
+                         (e == EMFILE || e == ENFILE || e == ENOBUFS || e == ENOMEM);
+  if (!resources) {
+    Accept();
+    return;
+  }
+  accept_backoff_ms_ = accept_backoff_ms_ == 0 ? 10 : std::min(2 * accept_backoff_ms_, 1000);
+  accept_timer_.expires_after(std::chrono::milliseconds(accept_backoff_ms_));
+  accept_timer_.async_wait([this](const std::error_code& e2) {
+    if (!e2 && acceptor_.is_open()) Accept();
+  });
+}
+
+bool Server::LogLimit::Allow(Clock::time_point now) {
+  if (now - window_start_ < std::chrono::seconds(10) && window_start_ != Clock::time_point{}) {
+    ++suppressed_;
+    return false;
+  }
+  window_start_ = now;
+  return true;
+}
+
+std::string Server::LogLimit::Suppressed() {
+  std::string s;
+  if (suppressed_ > 0) s = " (and " + std::to_string(suppressed_) + " more in the last 10 s)";
+  suppressed_ = 0;
+  return s;
 }
 
 void Server::AcceptMetrics() {
@@ -256,6 +352,7 @@ void Server::OnDatagram(size_t n) {
         a.set_client_send_time_us(rx_req_.client_send_time_us);
         a.set_detail("overloaded: request queue full");
         rx_req_.session->shed.fetch_add(1, std::memory_order_relaxed);
+        rx_req_.session->queue_full.fetch_add(1, std::memory_order_relaxed);
         core_.metrics.CountReply(a.status());
         SendAction(*rx_req_.session, rx_from_, a);
       }
@@ -277,25 +374,35 @@ void Server::SendAction(const Session& session, const udp::endpoint& to, const p
 
 void Server::WatchLoad() {
   // Every 250 ms: shedding or degrading in the last tick sets the state; 2 s calm resets it.
+  // Only what the server's load causes counts: a full request queue for anyone, and misses or
+  // degraded replies of sessions at the server's deadline. A robot that asked for a tighter
+  // deadline learns about its own misses from its replies; they never change what the other
+  // robots are told.
   load_timer_.expires_after(std::chrono::milliseconds(250));
   load_timer_.async_wait([this](const std::error_code& ec) {
     if (ec || core_.draining.load()) return;
-    const auto& m = core_.metrics;
-    const uint64_t shed = m.replies(proto::ACTION_SHED) + m.replies(proto::ACTION_DEADLINE_EXCEEDED);
-    const uint64_t degraded = m.replies(proto::ACTION_DEGRADED);
+    bool shed = false, degraded = false;
+    for (const auto& s : core_.sessions.All()) {
+      const uint64_t sh = s->shed.load(std::memory_order_relaxed);
+      const uint64_t dg = s->degraded.load(std::memory_order_relaxed);
+      const uint64_t qf = s->queue_full.load(std::memory_order_relaxed);
+      if (qf > s->watched_queue_full || (!s->own_deadline && sh > s->watched_shed)) shed = true;
+      if (!s->own_deadline && dg > s->watched_degraded) degraded = true;
+      s->watched_shed = sh;
+      s->watched_degraded = dg;
+      s->watched_queue_full = qf;
+    }
     const auto before = core_.state.load();
     proto::ServerState now = before;
-    if (shed > last_shed_) {
+    if (shed) {
       now = proto::SERVER_SHEDDING;
       calm_ticks_ = 0;
-    } else if (degraded > last_degraded_) {
+    } else if (degraded) {
       if (before != proto::SERVER_SHEDDING) now = proto::SERVER_DEGRADED;
       calm_ticks_ = 0;
     } else if (++calm_ticks_ >= 8) {
       now = proto::SERVER_SERVING;
     }
-    last_shed_ = shed;
-    last_degraded_ = degraded;
     if (now != before) {
       core_.state.store(now);
       proto::ControlMessage msg;
@@ -337,6 +444,7 @@ void Server::Shutdown() {
     acceptor_.close(ec);
     metrics_acceptor_.close(ec);
     load_timer_.cancel();
+    accept_timer_.cancel();
   });
   // In-flight rows are answered, queued ones get SHUTTING_DOWN (the UDP socket is still open)
   core_.scheduler->Stop();

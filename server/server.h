@@ -56,6 +56,8 @@ class Server : public ReplySink {
   void SendAction(const Session& session, const asio::ip::udp::endpoint& to,
                   const proto::Action& action) override;
   void Accept();
+  void Admit(asio::ip::tcp::socket s);
+  void OnAcceptError(const std::error_code& ec);
   void AcceptMetrics();
   void Receive();
   void OnDatagram(size_t n);
@@ -76,8 +78,17 @@ class Server : public ReplySink {
   proto::Observation rx_obs_;
   Request rx_req_;
   // Load watch (notices on SHEDDING / normal)
-  uint64_t last_shed_ = 0, last_degraded_ = 0;
   int calm_ticks_ = 0;
+  // Accept loop: back-off after resource errors, rate-limited warnings (accept handler only).
+  struct LogLimit {  // at most one line per 10 s; the next one says how many were held back
+    bool Allow(Clock::time_point now);
+    std::string Suppressed();
+    Clock::time_point window_start_{};
+    uint64_t suppressed_ = 0;
+  };
+  asio::steady_timer accept_timer_;
+  int accept_backoff_ms_ = 0;
+  LogLimit accept_log_, refused_log_;
   std::vector<std::thread> threads_;
   std::mutex shutdown_mutex_;
   bool started_ = false, shut_down_ = false;

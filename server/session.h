@@ -48,6 +48,9 @@ struct Session {
   std::string client_name;
   std::string robot_name;
   double deadline_ms = 0;  // granted
+  // True when the robot asked for less than the server's deadline: its misses are its own
+  // and never move the server state that every robot is told (Server::WatchLoad).
+  bool own_deadline = false;
 
   // Replay window, under its mutex (UDP threads).
   SequenceCheck CheckSequence(uint64_t sequence) {
@@ -57,6 +60,9 @@ struct Session {
 
   std::atomic<uint64_t> observations{0}, actions{0}, degraded{0}, shed{0}, invalid{0},
       dropped{0};
+  std::atomic<uint64_t> queue_full{0};  // of `shed`: refused because the request queue was full
+  // What the load watch saw last (touched only by Server::WatchLoad, one timer at a time).
+  uint64_t watched_shed = 0, watched_degraded = 0, watched_queue_full = 0;
   proto::SessionCounters Counters() const;
 
  private:
