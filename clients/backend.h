@@ -25,6 +25,7 @@ struct RobotState {
   JointArray q{}, dq{};                      // rad, rad/s
   JointArray tau{};                          // N m, estimated
   std::array<float, 4> foot_force{};         // sensor units, legs FL, FR, RL, RR
+  uint64_t robot_clock = 0;                  // the robot's own counter, raw (Go1 tick, Stoch 5 us)
   uint64_t packets = 0;                      // state packets accepted so far
 };
 
@@ -47,6 +48,11 @@ class RobotBackend {
   // Sets the command the inner loop relays from now on.
   virtual void WriteCommand(const JointCommand& cmd) = 0;
   virtual LinkCounters counters() const = 0;
+  // Non-empty once the link refuses the robot (its state packets never decode, e.g. an unknown
+  // firmware variant): says why. The daemon then leaves the motors in damping and stops.
+  virtual std::string link_error() const { return ""; }
+  // The state format the link speaks or detected ("" while not yet known).
+  virtual std::string state_variant() const { return ""; }
 };
 
 }  // namespace morphd::clients

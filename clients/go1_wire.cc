@@ -23,7 +23,11 @@ constexpr std::size_t kStBms = kStMotors + kNumMotors * kStateMotor;            
 constexpr std::size_t kStFoot = kStBms + 24, kStFootEst = kStFoot + 8;          // 739, 747
 constexpr std::size_t kStTick = kStFootEst + 8, kStRemote = kStTick + 4;        // 755, 759
 constexpr std::size_t kStReserve = kStRemote + 40, kStCrc = kStReserve + 4;     // 799, 803
-static_assert(kStCrc + 4 == kLowStateSize);
+constexpr std::size_t kStExtension = kStCrc + 4;                                 // 807
+static_assert(kStExtension == kLowStateSize);
+static_assert(kStExtension + kStateExtensionSize == kLowState820Size);
+constexpr std::size_t kCmdCrcWords = kCmdCrc / 4, kStCrcWords = kStReserve / 4 + 1;  // 152, 200
+static_assert(kStCrcWords == 200 && kCmdCrcWords == 152);
 
 template <typename T>
 void Put(uint8_t* p, T v) {
@@ -59,8 +63,13 @@ void PutHeader(uint8_t* p, uint8_t level, const std::array<uint32_t, 2>& sn,
   Put(p + 20, band_width);
 }
 
-std::string CheckPacket(const char* what, std::span<const uint8_t> in, std::size_t size,
-                        std::size_t crc_at, bool xor_mode) {
+std::string Hex(uint32_t v) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%08x", v);
+  return b;
+}
+
+std::string CheckHead(const char* what, std::span<const uint8_t> in, std::size_t size) {
   char buf[160];
   if (in.size() != size) {
     std::snprintf(buf, sizeof buf, "%s: %zu bytes, expected %zu", what, in.size(), size);
@@ -70,12 +79,16 @@ std::string CheckPacket(const char* what, std::span<const uint8_t> in, std::size
     std::snprintf(buf, sizeof buf, "%s: bad head %02x %02x (expected fe ef)", what, in[0], in[1]);
     return buf;
   }
-  const uint32_t want = PacketCrc(in, xor_mode), got = Get<uint32_t>(in.data() + crc_at);
-  if (want != got) {
-    std::snprintf(buf, sizeof buf, "%s: checksum 0x%08x != computed 0x%08x", what, got, want);
-    return buf;
-  }
   return "";
+}
+
+std::string CheckCrc(const char* what, std::span<const uint8_t> in, std::size_t words,
+                     std::size_t crc_at, CrcRule rule) {
+  const uint32_t want = StoredCrc(Crc32Words(in.data(), words), rule);
+  const uint32_t got = Get<uint32_t>(in.data() + crc_at);
+  if (want == got) return "";
+  return std::string(what) + ": checksum " + Hex(got) + " != computed " + Hex(want) +
+         (rule == CrcRule::kXor ? " (XOR rule)" : " (plain rule)");
 }
 
 }  // namespace
@@ -93,17 +106,31 @@ uint32_t Crc32Words(const uint8_t* data, std::size_t n_words) {
   return crc;
 }
 
-uint32_t StoredCrc(uint32_t crc, bool xor_mode) {
-  if (!xor_mode) return crc;
+uint32_t StoredCrc(uint32_t crc, CrcRule rule) {
+  if (rule == CrcRule::kPlain) return crc;
   return std::rotr(crc ^ kCrcXor, 8);
 }
 
-uint32_t PacketCrc(std::span<const uint8_t> packet, bool xor_mode) {
-  if (packet.size() < 4) return 0;
-  return StoredCrc(Crc32Words(packet.data(), (packet.size() - 4) / 4), xor_mode);
+std::string VariantName(StateVariant v) {
+  return std::string(v.layout == StateLayout::k820 ? "820" : "807") +
+         (v.crc == CrcRule::kXor ? "-xor" : "-plain");
 }
 
-void EncodeLowCmd(const LowCmd& cmd, std::span<uint8_t, kLowCmdSize> out, bool xor_mode) {
+std::optional<StateVariant> ParseVariant(std::string_view name) {
+  for (const StateVariant& v : kStateVariants)
+    if (VariantName(v) == name) return v;
+  return std::nullopt;
+}
+
+const char* VariantOrigin(StateVariant v) {
+  if (v == StateVariant{StateLayout::k807, CrcRule::kXor})
+    return "free-dog-sdk's LowState (unitree_legged_sdk v3.8 layout, SDK checksum)";
+  if (v == StateVariant{StateLayout::k820, CrcRule::kPlain})
+    return "Go1 on SDK 3.8.6 (public packet-capture decoder)";
+  return "no public source seen; accepted for firmware between the two known ones";
+}
+
+void EncodeLowCmd(const LowCmd& cmd, std::span<uint8_t, kLowCmdSize> out, CrcRule rule) {
   uint8_t* p = out.data();
   std::memset(p, 0, kLowCmdSize);
   PutHeader(p, cmd.level_flag, cmd.sn, cmd.version, cmd.band_width);
@@ -119,12 +146,14 @@ void EncodeLowCmd(const LowCmd& cmd, std::span<uint8_t, kLowCmdSize> out, bool x
   }
   p[kCmdBms] = cmd.bms_off;
   std::memcpy(p + kCmdRemote, cmd.wireless_remote.data(), 40);
-  Put(p + kCmdCrc, PacketCrc(out, xor_mode));
+  Put(p + kCmdCrc, StoredCrc(Crc32Words(p, kCmdCrcWords), rule));
 }
 
-void EncodeLowState(const LowState& st, std::span<uint8_t, kLowStateSize> out, bool xor_mode) {
+std::size_t EncodeLowState(const LowState& st, StateVariant v, std::span<uint8_t> out) {
+  const std::size_t size = StateSize(v.layout);
+  if (out.size() < size) return 0;
   uint8_t* p = out.data();
-  std::memset(p, 0, kLowStateSize);
+  std::memset(p, 0, size);
   PutHeader(p, st.level_flag, st.sn, st.version, st.band_width);
   uint8_t* imu = p + kStImu;
   for (int i = 0; i < 4; ++i) Put(imu + 4 * i, st.quaternion[i]);
@@ -149,11 +178,15 @@ void EncodeLowState(const LowState& st, std::span<uint8_t, kLowStateSize> out, b
   for (int i = 0; i < 4; ++i) Put(p + kStFootEst + 2 * i, st.foot_force_est[i]);
   Put(p + kStTick, st.tick);
   std::memcpy(p + kStRemote, st.wireless_remote.data(), 40);
-  Put(p + kStCrc, PacketCrc(out, xor_mode));
+  Put(p + kStCrc, StoredCrc(Crc32Words(p, kStCrcWords), v.crc));
+  if (v.layout == StateLayout::k820)
+    std::memcpy(p + kStExtension, st.extension.data(), kStateExtensionSize);
+  return size;
 }
 
-std::string DecodeLowCmd(std::span<const uint8_t> in, LowCmd* out, bool xor_mode) {
-  if (auto e = CheckPacket("LowCmd", in, kLowCmdSize, kCmdCrc, xor_mode); !e.empty()) return e;
+std::string DecodeLowCmd(std::span<const uint8_t> in, LowCmd* out, CrcRule rule) {
+  if (auto e = CheckHead("LowCmd", in, kLowCmdSize); !e.empty()) return e;
+  if (auto e = CheckCrc("LowCmd", in, kCmdCrcWords, kCmdCrc, rule); !e.empty()) return e;
   const uint8_t* p = in.data();
   out->level_flag = p[2];
   out->sn = {Get<uint32_t>(p + 4), Get<uint32_t>(p + 8)};
@@ -174,8 +207,31 @@ std::string DecodeLowCmd(std::span<const uint8_t> in, LowCmd* out, bool xor_mode
   return "";
 }
 
-std::string DecodeLowState(std::span<const uint8_t> in, LowState* out, bool xor_mode) {
-  if (auto e = CheckPacket("LowState", in, kLowStateSize, kStCrc, xor_mode); !e.empty()) return e;
+std::optional<StateVariant> MatchLowState(std::span<const uint8_t> in, std::string* why) {
+  const StateLayout layout = in.size() == kLowState820Size ? StateLayout::k820 : StateLayout::k807;
+  if (auto e = CheckHead("LowState", in, StateSize(layout)); !e.empty()) {
+    if (why) {
+      *why = in.size() == kLowStateSize || in.size() == kLowState820Size
+                 ? e
+                 : "LowState: " + std::to_string(in.size()) + " bytes, expected 807 or 820";
+    }
+    return std::nullopt;
+  }
+  const uint32_t crc = Crc32Words(in.data(), kStCrcWords);
+  const uint32_t got = Get<uint32_t>(in.data() + kStCrc);
+  for (CrcRule rule : {CrcRule::kXor, CrcRule::kPlain})
+    if (StoredCrc(crc, rule) == got) return StateVariant{layout, rule};
+  if (why) {
+    *why = "LowState: " + std::to_string(in.size()) + " bytes, checksum " + Hex(got) +
+           " matches neither the XOR rule (" + Hex(StoredCrc(crc, CrcRule::kXor)) +
+           ") nor the plain rule (" + Hex(crc) + ")";
+  }
+  return std::nullopt;
+}
+
+std::string DecodeLowState(std::span<const uint8_t> in, LowState* out, StateVariant v) {
+  if (auto e = CheckHead("LowState", in, StateSize(v.layout)); !e.empty()) return e;
+  if (auto e = CheckCrc("LowState", in, kStCrcWords, kStCrc, v.crc); !e.empty()) return e;
   const uint8_t* p = in.data();
   out->level_flag = p[2];
   out->sn = {Get<uint32_t>(p + 4), Get<uint32_t>(p + 8)};
@@ -201,6 +257,10 @@ std::string DecodeLowState(std::span<const uint8_t> in, LowState* out, bool xor_
   for (int i = 0; i < 4; ++i) out->foot_force_est[i] = Get<int16_t>(p + kStFootEst + 2 * i);
   out->tick = Get<uint32_t>(p + kStTick);
   std::memcpy(out->wireless_remote.data(), p + kStRemote, 40);
+  if (v.layout == StateLayout::k820)
+    std::memcpy(out->extension.data(), p + kStExtension, kStateExtensionSize);
+  else
+    out->extension.fill(0);
   return "";
 }
 

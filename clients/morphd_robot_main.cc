@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "clients/probe.h"
 #include "clients/robot_daemon.h"
 #include "clients/session.h"
 #include "clients/udp_link.h"
@@ -31,6 +32,9 @@ void Usage(const morphd::proto::RobotDaemonConfig& defaults) {
       "  morphd server, keeping it safe when the server is late or gone.\n"
       "  --config FILE  text-format RobotDaemonConfig (proto/client.proto); flags override it\n"
       "  --check        validate the config and the robot description, then exit\n"
+      "  --probe        listen on link.local_port for the robot's state without sending\n"
+      "                 anything (duration_s seconds, default 2) and print its layout,\n"
+      "                 checksum rule, packet rate, IMU and joints; exit 1 if none decodes\n"
       "  --session.server.host / .tcp_port are set in the file (repeated field).\n\nflags:\n%s",
       morphd::DescribeFlags(defaults).c_str());
 }
@@ -50,10 +54,12 @@ int main(int argc, char** argv) {
     }
     // --config first, then the flags over it.
     std::vector<std::string> rest;
-    bool check_only = false;
+    bool check_only = false, probe = false;
     for (size_t i = 0; i < args.size(); ++i) {
       if (args[i] == "--check") {
         check_only = true;
+      } else if (args[i] == "--probe") {
+        probe = true;
       } else if (args[i] == "--config" && i + 1 < args.size()) {
         LoadTextProtoFile(args[++i], &config);
       } else if (args[i].rfind("--config=", 0) == 0) {
@@ -68,6 +74,14 @@ int main(int argc, char** argv) {
       return 2;
     }
     log::Setup(config.log());
+    if (probe) {
+      clients::ProbeOptions opt;
+      if (config.duration_s() > 0) opt.listen_s = config.duration_s();
+      std::string report;
+      const int rc = clients::RunProbe(config, opt, &report);
+      std::fputs(report.c_str(), stdout);
+      return rc;
+    }
     if (config.description().empty())
       throw ConfigError("description: the robot description file is required");
     const proto::RobotDescription robot = LoadRobotDescription(config.description());

@@ -66,6 +66,13 @@ bool RobotDaemon::Begin(double first_state_timeout_s) {
   // Wait for the robot's first state: nothing is commanded before it is known.
   const double t0 = MonotonicSeconds();
   while (!backend_->ReadState(&state_)) {
+    if (const std::string why = backend_->link_error(); !why.empty()) {
+      // The robot talks, but not in a format this daemon can trust: never drive it.
+      logger->error("refusing to drive the {} robot, motors left in damping: {}", backend_->name(),
+                    why);
+      End();
+      return false;
+    }
     if (stop_ || MonotonicSeconds() - t0 > first_state_timeout_s) {
       logger->error("no state from the {} robot within {:.1f} s: check link.robot_host/port",
                     backend_->name(), first_state_timeout_s);
@@ -75,8 +82,8 @@ bool RobotDaemon::Begin(double first_state_timeout_s) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  logger->info("{} robot state received; control loop at {} Hz", backend_->name(),
-               config_.control_hz());
+  logger->info("{} robot state received ({}); control loop at {} Hz", backend_->name(),
+               backend_->state_variant(), config_.control_hz());
   return true;
 }
 

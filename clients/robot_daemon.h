@@ -36,7 +36,8 @@ class RobotDaemon {
   // The same loop for a caller that owns the clock (sim/farm/ drives many daemons, in real
   // time or in lockstep with a simulated world). Run() is Begin(), Tick() per period, End().
   // Begin: starts the backend and the session, waits for the robot's first state; false (both
-  // stopped again) when none came within `first_state_timeout_s` or on RequestStop().
+  // stopped again) when none came within `first_state_timeout_s`, on RequestStop(), or when the
+  // link refuses the robot (RobotBackend::link_error; the motors are then left in damping).
   bool Begin(double first_state_timeout_s = 5.0);
   // One control tick: read the state, build the observation, exchange it, waiting for the
   // answer until monotonic `answer_deadline_s`, pass it through safety at time `safety_now_s`

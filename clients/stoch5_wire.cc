@@ -19,15 +19,28 @@ void Get(const uint8_t* p, T* v) {
 
 std::string Check(const char* what, std::span<const uint8_t> in, std::size_t size,
                   uint32_t magic) {
-  char buf[128];
-  if (in.size() != size) {
+  char buf[192];
+  if (in.size() < 4) {
     std::snprintf(buf, sizeof buf, "%s: %zu bytes, expected %zu", what, in.size(), size);
     return buf;
   }
   uint32_t m, crc;
   Get(in.data(), &m);
   if (m != magic) {
+    // Same kind of packet ("S5C" / "S5S"), another layout version: say so by name.
+    if ((m & 0x00ffffffu) == (magic & 0x00ffffffu) && (m >> 24) >= '0' && (m >> 24) <= '9') {
+      std::snprintf(buf, sizeof buf,
+                    "%s: layout version %c (magic %.4s); this daemon speaks version %d "
+                    "(clients/stoch5_wire.h)",
+                    what, static_cast<char>(m >> 24), reinterpret_cast<const char*>(in.data()),
+                    kLayoutVersion);
+      return buf;
+    }
     std::snprintf(buf, sizeof buf, "%s: bad magic 0x%08x", what, m);
+    return buf;
+  }
+  if (in.size() != size) {
+    std::snprintf(buf, sizeof buf, "%s: %zu bytes, expected %zu", what, in.size(), size);
     return buf;
   }
   Get(in.data() + size - 4, &crc);

@@ -2,6 +2,11 @@
 // robot uses ROS 2 topics; why this is UDP and not DDS: clients/README.md). All fields
 // little-endian, IEEE floats, joints in morphd's order (proto/joints.h), sizes multiples of 4.
 //
+// Layout version 1. The version is the magic's last character ("S5C1", "S5S1"); a change of
+// any field, size or meaning gets a new version (and new magics), and a daemon refuses a
+// version it does not speak by name ("layout version 2 ... speaks version 1"). Version 1 is
+// the only one so far (morphd, 2026; clients/README.md keeps the history).
+//
 // Command, robot daemon -> robot, 176 bytes:
 //   0 magic "S5C1" (u32 0x31433553), 4 sequence u32, 8 flags u32 (bit 0: damping),
 //   12 q[12] f32 rad, 60 kp[12] f32 N m/rad, 108 kd[12] f32 N m s/rad, 156 reserve 16,
@@ -30,6 +35,7 @@ inline constexpr std::size_t kStateSize = 268;
 inline constexpr uint32_t kCommandMagic = 0x31433553;  // "S5C1"
 inline constexpr uint32_t kStateMagic = 0x31533553;    // "S5S1"
 inline constexpr uint32_t kFlagDamping = 1;
+inline constexpr int kLayoutVersion = 1;
 
 struct Command {
   uint32_t sequence = 0;

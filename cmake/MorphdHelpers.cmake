@@ -50,11 +50,12 @@ function(morphd_executable name)
 endfunction()
 
 function(morphd_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  # PROPERTIES: extra ctest properties of every test discovered (e.g. RESOURCE_LOCK realtime_sim).
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PROPERTIES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} morphd::test_support GTest::gtest GTest::gmock)
   _morphd_common_flags(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit ${ARG_PROPERTIES})
 endfunction()
 
 # Walks the link closure of a target (names as written in LINK_LIBRARIES, aliases resolved).

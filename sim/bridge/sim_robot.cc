@@ -26,7 +26,10 @@ struct SimRobot::Impl {
   bool gains_dirty = false;
   bool commanded = false;
   clients::go1::LowState go1_state;
+  clients::go1::StateVariant go1_variant;
   std::vector<uint8_t> out;
+  bool streaming = false;
+  sockaddr_in stream_to{};
 
   // Applies one decoded command (motor values in joint order); non-finite values are refused
   // per joint (that joint keeps its last target and gains).
@@ -72,10 +75,9 @@ struct SimRobot::Impl {
       }
       for (int leg = 0; leg < kNumLegs; ++leg)
         s.foot_force[leg ^ 1] = static_cast<int16_t>(std::min(30000.0, r.foot_force_world[leg].norm()));
-      s.tick = static_cast<uint32_t>(r.time * 1e6);
-      out.resize(clients::go1::kLowStateSize);
-      clients::go1::EncodeLowState(
-          s, std::span<uint8_t, clients::go1::kLowStateSize>(out.data(), out.size()));
+      s.tick = static_cast<uint32_t>(std::llround(r.time * 1e3));  // ms, as SDK 3.8.6's
+      out.resize(clients::go1::kLowStateMaxSize);
+      out.resize(clients::go1::EncodeLowState(s, go1_variant, out));
     } else {
       clients::stoch5::State s;
       s.time_us = static_cast<uint64_t>(r.time * 1e6);
@@ -129,6 +131,29 @@ SimRobot::SimRobot(const SimRobotOptions& options, const proto::RobotDescription
   if (options.wire != "go1" && options.wire != "stoch5")
     throw std::invalid_argument("wire must be go1 or stoch5, got '" + options.wire + "'");
   impl_->opt = options;
+  if (options.wire == "go1") {
+    const auto v = clients::go1::ParseVariant(options.go1_state);
+    if (!v)
+      throw std::invalid_argument("go1 state variant must be 807-xor, 807-plain, 820-xor or "
+                                  "820-plain, got '" + options.go1_state + "'");
+    impl_->go1_variant = *v;
+  }
+  if (!options.stream_to.empty()) {
+    const auto colon = options.stream_to.rfind(':');
+    int port = 0;
+    try {
+      port = colon == std::string::npos ? 0 : std::stoi(options.stream_to.substr(colon + 1));
+    } catch (const std::exception&) {
+      port = 0;
+    }
+    if (port <= 0 || port > 65535)
+      throw std::invalid_argument("stream address must be host:port, got '" + options.stream_to + "'");
+    if (!(options.stream_hz > 0 && options.stream_hz <= 2000))
+      throw std::invalid_argument("stream rate must be in (0, 2000] Hz");
+    impl_->stream_to = clients::ResolveIpv4(options.stream_to.substr(0, colon),
+                                            static_cast<uint16_t>(port));
+    impl_->streaming = true;
+  }
   impl_->episode.robot = robot;
   impl_->episode.slope_deg = options.slope_deg;
   impl_->episode.seed = options.seed;
@@ -136,6 +161,10 @@ SimRobot::SimRobot(const SimRobotOptions& options, const proto::RobotDescription
   impl_->target = impl_->world->default_joint_angles();
   impl_->kp = JointKp(robot);
   impl_->kd = JointKd(robot);
+  if (options.start_lying) {
+    impl_->kp.fill(0);  // limp: it sinks to the ground under the description's damping
+    impl_->gains_dirty = true;
+  }
   impl_->socket.Open(options.bind_host, options.port);
 }
 
@@ -159,16 +188,30 @@ void SimRobot::Run() {
   std::vector<uint8_t> buf(2048);
   SensorReading r = world.reading();
   m.EncodeState(r);
-  logger->info("simulated {} ({} wire) on UDP {}:{}, slope {} deg", world.robot().name(), m.opt.wire,
-               m.opt.bind_host, port(), m.opt.slope_deg);
+  logger->info("simulated {} ({} wire{}{}) on UDP {}:{}, slope {} deg{}", world.robot().name(),
+               m.opt.wire, m.opt.wire == "go1" ? ", LowState " : "",
+               m.opt.wire == "go1" ? clients::go1::VariantName(m.go1_variant) : "",
+               m.opt.bind_host, port(), m.opt.slope_deg,
+               m.streaming ? fmt::format(", streaming state to {} at {} Hz",
+                                         clients::FormatAddress(m.stream_to), m.opt.stream_hz)
+                           : "");
+  const double stream_dt = m.streaming ? 1.0 / m.opt.stream_hz : 0;
+  double next_stream = t0;
   bool was_fallen = false;
   while (!stop_ && (m.opt.duration_s <= 0 || clients::MonotonicSeconds() - t0 < m.opt.duration_s)) {
     // Serve commands until the next control step is due: one state per command, like the robot.
     for (;;) {
-      const double left = next - clients::MonotonicSeconds();
+      double now = clients::MonotonicSeconds();
+      if (m.streaming && now >= next_stream) {
+        m.socket.SendTo(m.stream_to, m.out);
+        next_stream += stream_dt;
+        if (now > next_stream + 0.1) next_stream = now;  // fell behind: do not burst
+      }
+      const double left = next - now;
       if (left <= 0) break;
       sockaddr_in from{};
-      const long n = m.socket.Receive(buf, left, &from);
+      const long n = m.socket.Receive(
+          buf, m.streaming ? std::max(0.0, std::min(left, next_stream - now)) : left, &from);
       if (n <= 0) continue;
       const std::string err = static_cast<size_t>(n) > buf.size()
                                   ? "oversized packet"
@@ -181,6 +224,7 @@ void SimRobot::Run() {
       if (m.commanded && !stats_.engaged) {
         stats_.engaged = true;
         stats_.start_x = r.base_pos_world.x();
+        stats_.engage_height = r.base_height;
         logger->info("first command with gains received at t={:.2f}s", r.time);
       }
       ++stats_.commands;

@@ -1,6 +1,17 @@
 morphd_test(clients_wire_test
   SOURCES go1_wire_test.cc
   DEPS morphd::robot_wire GTest::gtest_main)
+# The byte vectors the wire test reads are what go1_vectors.py builds from the public layouts
+# (Python 3 is optional: without it only this freshness check is skipped).
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME clients.go1_vectors_are_current
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/go1_vectors.py --check
+            ${CMAKE_CURRENT_SOURCE_DIR}/go1_vectors.inc)
+endif()
+morphd_test(clients_stoch5_wire_test
+  SOURCES stoch5_wire_test.cc
+  DEPS morphd::robot_client GTest::gtest_main)
 morphd_test(clients_safety_test
   SOURCES safety_test.cc
   DEPS morphd::safety GTest::gtest_main)

@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "tests/clients/go1_vectors.inc"
 #include "tests/support/log_checked_test.h"
 
 namespace morphd::clients::go1 {
@@ -46,6 +47,103 @@ float F32At(const uint8_t* p) {
   return v;
 }
 
+// The scene of tests/clients/go1_vectors.py (the vectors' values) as a LowState.
+LowState VectorState() {
+  namespace v = go1_vectors;
+  LowState st;
+  st.sn = v::kSn;
+  st.version = v::kVersion;
+  st.band_width = v::kBandWidth;
+  st.quaternion = v::kQuat;
+  st.gyroscope = v::kGyro;
+  st.accelerometer = v::kAccel;
+  st.rpy = v::kRpy;
+  st.imu_temperature = v::kImuTemp;
+  for (int m = 0; m < 12; ++m)
+    st.motor[m] = {v::kMode, v::kQ[m], v::kDq[m], v::kDdq[m], v::kTau[m], v::kTemp[m]};
+  st.foot_force = v::kFoot;
+  st.foot_force_est = v::kFootEst;
+  st.tick = v::kTick;
+  st.wireless_remote = v::kRemote;
+  st.extension = v::kExtension;
+  return st;
+}
+
+// Byte-exact vectors built by tests/clients/go1_vectors.py from the public layouts alone
+// (not from this encoder): morphd's encoder reproduces every byte, and its decoder reads
+// every field back, for each LowState variant and for LowCmd.
+TEST_F(Go1WireTest, PublicLayoutVectorsAreReproducedAndDecoded) {
+  namespace v = go1_vectors;
+  const LowState st = VectorState();
+  const struct {
+    StateVariant variant;
+    std::span<const uint8_t> bytes;
+  } cases[] = {
+      {{StateLayout::k807, CrcRule::kXor}, v::kState807Xor},
+      {{StateLayout::k807, CrcRule::kPlain}, v::kState807Plain},
+      {{StateLayout::k820, CrcRule::kXor}, v::kState820Xor},
+      {{StateLayout::k820, CrcRule::kPlain}, v::kState820Plain},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(VariantName(c.variant));
+    std::array<uint8_t, kLowStateMaxSize> b{};
+    ASSERT_EQ(EncodeLowState(st, c.variant, b), c.bytes.size());
+    for (size_t i = 0; i < c.bytes.size(); ++i) ASSERT_EQ(b[i], c.bytes[i]) << "byte " << i;
+    const auto matched = MatchLowState(c.bytes);
+    ASSERT_TRUE(matched);
+    EXPECT_EQ(*matched, c.variant);
+    LowState back;
+    ASSERT_EQ(DecodeLowState(c.bytes, &back, c.variant), "");
+    EXPECT_EQ(back.sn, v::kSn);
+    EXPECT_EQ(back.version, v::kVersion);
+    EXPECT_EQ(back.band_width, v::kBandWidth);
+    EXPECT_EQ(back.quaternion, v::kQuat);
+    EXPECT_EQ(back.gyroscope, v::kGyro);
+    EXPECT_EQ(back.accelerometer, v::kAccel);
+    EXPECT_EQ(back.rpy, v::kRpy);
+    EXPECT_EQ(back.imu_temperature, v::kImuTemp);
+    for (int m = 0; m < 12; ++m) {
+      EXPECT_EQ(back.motor[m].mode, v::kMode);
+      EXPECT_EQ(back.motor[m].q, v::kQ[m]);
+      EXPECT_EQ(back.motor[m].dq, v::kDq[m]);
+      EXPECT_EQ(back.motor[m].ddq, v::kDdq[m]);
+      EXPECT_EQ(back.motor[m].tau_est, v::kTau[m]);
+      EXPECT_EQ(back.motor[m].temperature, v::kTemp[m]);
+    }
+    for (int m = 12; m < kNumMotors; ++m) EXPECT_EQ(back.motor[m].mode, 0);
+    EXPECT_EQ(back.foot_force, v::kFoot);
+    EXPECT_EQ(back.foot_force_est, v::kFootEst);
+    EXPECT_EQ(back.tick, v::kTick);
+    EXPECT_EQ(back.wireless_remote, v::kRemote);
+    if (c.variant.layout == StateLayout::k820) {
+      EXPECT_EQ(back.extension, v::kExtension);
+      // The 13 bytes after the crc are not covered by it (as the public decoder reads them).
+      std::vector<uint8_t> changed(c.bytes.begin(), c.bytes.end());
+      changed[815] ^= 0xff;
+      EXPECT_EQ(DecodeLowState(changed, &back, c.variant), "");
+    }
+  }
+
+  LowCmd cmd;
+  cmd.sn = v::kSn;
+  cmd.version = v::kVersion;
+  cmd.band_width = v::kBandWidth;
+  for (int m = 0; m < 12; ++m)
+    cmd.motor[m] = {kModeServo, v::kCmdQ[m], 0.f, v::kCmdTau[m], v::kCmdKp[m], v::kCmdKd[m]};
+  cmd.wireless_remote = v::kCmdRemote;
+  std::array<uint8_t, kLowCmdSize> b{};
+  EncodeLowCmd(cmd, b);
+  for (size_t i = 0; i < kLowCmdSize; ++i) ASSERT_EQ(b[i], v::kLowCmd[i]) << "byte " << i;
+  LowCmd back;
+  ASSERT_EQ(DecodeLowCmd(v::kLowCmd, &back), "");
+  for (int m = 0; m < 12; ++m) {
+    EXPECT_EQ(back.motor[m].kp, v::kCmdKp[m]);
+    EXPECT_EQ(back.motor[m].kd, v::kCmdKd[m]);
+    EXPECT_EQ(back.motor[m].tau, v::kCmdTau[m]);
+  }
+  for (int m = 12; m < kNumMotors; ++m) EXPECT_EQ(back.motor[m].mode, kModeDamping);
+}
+
 TEST_F(Go1WireTest, ReferenceCrcOfTheCheckString) {
   const std::string s = "123456789";
   EXPECT_EQ(Mpeg2(std::vector<uint8_t>(s.begin(), s.end())), 0x0376e6e7u);  // published check value
@@ -60,8 +158,8 @@ TEST_F(Go1WireTest, CrcOfHandVectors) {
   for (int i = 0; i < 16; ++i) ramp[i] = static_cast<uint8_t>(i);
   EXPECT_EQ(Crc32Words(ramp, 4), 0x081b46cau);
   // Stored form: XOR 0xEDCAB9DE, rotated right by 8 (free-dog-sdk's byte shuffle).
-  EXPECT_EQ(StoredCrc(0xfefc54f9u, true), 0x271336edu);
-  EXPECT_EQ(StoredCrc(0xfefc54f9u, false), 0xfefc54f9u);
+  EXPECT_EQ(StoredCrc(0xfefc54f9u, CrcRule::kXor), 0x271336edu);
+  EXPECT_EQ(StoredCrc(0xfefc54f9u, CrcRule::kPlain), 0xfefc54f9u);
   EXPECT_EQ(Crc32Words(ramp, 0), 0xffffffffu);
 }
 
@@ -151,15 +249,15 @@ TEST_F(Go1WireTest, LowStateOffsetsAndRoundTrip) {
   st.foot_force = {10, 20, 30, -40};
   st.tick = 123456789u;
   std::array<uint8_t, kLowStateSize> b{};
-  EncodeLowState(st, b);
+  ASSERT_EQ(EncodeLowState(st, {}, b), kLowStateSize);
   EXPECT_FLOAT_EQ(F32At(&b[22]), 0.5f);            // quaternion w
   EXPECT_FLOAT_EQ(F32At(&b[22 + 40]), 0.1f);       // rpy roll
   EXPECT_FLOAT_EQ(F32At(&b[75 + 32 * 2 + 1]), 0.02f);  // motor 2 q
   EXPECT_EQ(b[739], 10);                           // footForce[0]
   EXPECT_EQ(U32At(&b[755]), 123456789u);           // tick
-  EXPECT_EQ(U32At(&b[803]), StoredCrc(Mpeg2OfWords(b.data(), 200), true));
+  EXPECT_EQ(U32At(&b[803]), StoredCrc(Mpeg2OfWords(b.data(), 200), CrcRule::kXor));
   LowState back;
-  ASSERT_EQ(DecodeLowState(b, &back), "");
+  ASSERT_EQ(DecodeLowState(b, &back, {}), "");
   EXPECT_FLOAT_EQ(back.rpy[1], -0.2f);
   EXPECT_FLOAT_EQ(back.motor[11].dq, -5.5f);
   EXPECT_FLOAT_EQ(back.motor[5].tau_est, 1.25f);
@@ -168,24 +266,68 @@ TEST_F(Go1WireTest, LowStateOffsetsAndRoundTrip) {
 }
 
 TEST_F(Go1WireTest, BadPacketsAreNamed) {
+  const StateVariant v807{}, v807p{StateLayout::k807, CrcRule::kPlain};
   LowState st;
-  std::array<uint8_t, kLowStateSize> b{};
-  EncodeLowState(st, b);
+  std::array<uint8_t, kLowStateMaxSize> b{};
+  EncodeLowState(st, v807, b);
+  const std::span<const uint8_t> p807(b.data(), kLowStateSize);
   LowState out;
-  EXPECT_THAT(DecodeLowState(std::span<const uint8_t>(b.data(), 806), &out),
+  EXPECT_THAT(DecodeLowState(p807.first(806), &out, v807),
               HasSubstr("LowState: 806 bytes, expected 807"));
   auto flipped = b;
   flipped[100] ^= 0x04;
-  EXPECT_THAT(DecodeLowState(flipped, &out), HasSubstr("LowState: checksum"));
+  EXPECT_THAT(DecodeLowState(std::span<const uint8_t>(flipped.data(), kLowStateSize), &out, v807),
+              HasSubstr("LowState: checksum"));
   auto head = b;
   head[1] = 0xee;
-  EXPECT_THAT(DecodeLowState(head, &out), HasSubstr("bad head fe ee"));
-  // A plain-CRC packet is refused by an xor-mode reader and accepted by a plain one.
-  EncodeLowState(st, b, /*xor_mode=*/false);
-  EXPECT_THAT(DecodeLowState(b, &out, true), HasSubstr("checksum"));
-  EXPECT_EQ(DecodeLowState(b, &out, false), "");
+  EXPECT_THAT(DecodeLowState(std::span<const uint8_t>(head.data(), kLowStateSize), &out, v807),
+              HasSubstr("bad head fe ee"));
+  // A plain-CRC packet is refused by an XOR-rule reader and accepted by a plain one.
+  EncodeLowState(st, v807p, b);
+  EXPECT_THAT(DecodeLowState(p807, &out, v807), HasSubstr("checksum"));
+  EXPECT_EQ(DecodeLowState(p807, &out, v807p), "");
   LowCmd c;
-  EXPECT_THAT(DecodeLowCmd(b, &c), HasSubstr("LowCmd: 807 bytes, expected 614"));
+  EXPECT_THAT(DecodeLowCmd(p807, &c), HasSubstr("LowCmd: 807 bytes, expected 614"));
+  // An 820-byte packet read as the 807 layout, and sizes no layout has.
+  EncodeLowState(st, {StateLayout::k820, CrcRule::kPlain}, b);
+  EXPECT_THAT(DecodeLowState(b, &out, v807), HasSubstr("LowState: 820 bytes, expected 807"));
+  std::string why;
+  EXPECT_FALSE(MatchLowState(std::span<const uint8_t>(b.data(), 700), &why));
+  EXPECT_THAT(why, HasSubstr("700 bytes, expected 807 or 820"));
+}
+
+TEST_F(Go1WireTest, EachVariantRoundTripsAndIsMatchedAsItself) {
+  LowState st;
+  st.rpy = {0.25f, 0.f, 0.f};
+  st.tick = 4242;
+  for (int i = 0; i < 13; ++i) st.extension[i] = static_cast<uint8_t>(0xa0 + i);
+  for (const StateVariant v : kStateVariants) {
+    SCOPED_TRACE(VariantName(v));
+    std::array<uint8_t, kLowStateMaxSize> b{};
+    const size_t n = EncodeLowState(st, v, b);
+    ASSERT_EQ(n, StateSize(v.layout));
+    const std::span<const uint8_t> packet(b.data(), n);
+    std::string why;
+    const auto m = MatchLowState(packet, &why);
+    ASSERT_TRUE(m) << why;
+    EXPECT_EQ(*m, v);
+    LowState back;
+    ASSERT_EQ(DecodeLowState(packet, &back, v), "");
+    EXPECT_FLOAT_EQ(back.rpy[0], 0.25f);
+    EXPECT_EQ(back.tick, 4242u);
+    EXPECT_EQ(back.extension[12], v.layout == StateLayout::k820 ? 0xac : 0x00);
+    // The other rule of the same layout fails, naming the rule it tried.
+    const StateVariant other{v.layout, v.crc == CrcRule::kXor ? CrcRule::kPlain : CrcRule::kXor};
+    EXPECT_THAT(DecodeLowState(packet, &back, other), HasSubstr("checksum"));
+    auto bad = b;
+    bad[803] ^= 1;
+    EXPECT_FALSE(MatchLowState(std::span<const uint8_t>(bad.data(), n), &why));
+    EXPECT_THAT(why, HasSubstr("matches neither the XOR rule"));
+  }
+  EXPECT_EQ(ParseVariant("820-plain"), (StateVariant{StateLayout::k820, CrcRule::kPlain}));
+  EXPECT_FALSE(ParseVariant("820"));
+  std::array<uint8_t, kLowStateSize> small{};
+  EXPECT_EQ(EncodeLowState(st, {StateLayout::k820, CrcRule::kPlain}, small), 0u);
 }
 
 }  // namespace

@@ -6,7 +6,9 @@
 #include <cmath>
 #include <thread>
 
+#include "clients/go1_wire.h"
 #include "clients/udp_link.h"
+#include "proto/textproto.h"
 #include "tests/clients/fake_server.h"
 #include "tests/clients/test_robots.h"
 #include "tests/support/log_checked_test.h"
@@ -121,6 +123,44 @@ TEST_F(RobotDaemonTest, NoRobotIsReportedNotHung) {
   ClientSession session(cfg.session(), desc);
   RobotDaemon daemon(cfg, desc, &backend, &session);
   EXPECT_EQ(daemon.Run(0.3), 1);
+}
+
+
+// A Go1 whose LowState validates under no known variant (here: 820 bytes, checksum wrong under
+// both rules) is refused within the first packets, by name, and its motors are left in
+// damping: zero stiffness, damping gain on, in every leg motor.
+TEST_F(RobotDaemonTest, UnknownFirmwareIsRefusedWithMotorsInDamping) {
+  ExpectLog(spdlog::level::err, "820 bytes, checksum");
+  ExpectLog(spdlog::level::warn, "dropped state packet");
+  ExpectLog(spdlog::level::err, "matches neither the XOR rule");
+  ExpectLog(spdlog::level::err, "refusing to drive the go1 robot, motors left in damping");
+  KinematicGo1 robot({go1::StateLayout::k820, go1::CrcRule::kPlain}, /*corrupt_crc=*/true);
+  FakeServer server;
+  server.Start();
+  const auto desc = testing::Go1Description();
+  auto cfg = DaemonConfig(robot, server);
+  UdpLinkBackend backend(cfg.link(), MakeCodec("go1", cfg.link()));
+  ClientSession session(cfg.session(), desc);
+  RobotDaemon daemon(cfg, desc, &backend, &session);
+  const double t0 = MonotonicSeconds();
+  EXPECT_EQ(daemon.Run(), 1);
+  EXPECT_LT(MonotonicSeconds() - t0, 2.0);  // not the 5 s no-state timeout
+  EXPECT_THAT(backend.link_error(), ::testing::HasSubstr("the first 50 go1 state packets"));
+  EXPECT_EQ(backend.counters().received, 0u);
+  const go1::LowCmd last = robot.last_command();
+  for (int j = 0; j < kNumJoints; ++j) {
+    const auto& m = last.motor[go1::WireMotorOfJoint(j)];
+    EXPECT_EQ(m.mode, go1::kModeServo);
+    EXPECT_EQ(m.kp, 0.f) << j;
+    EXPECT_GT(m.kd, 0.f) << j;
+  }
+  for (int m = kNumJoints; m < go1::kNumMotors; ++m) EXPECT_EQ(last.motor[m].mode, go1::kModeDamping);
+}
+
+TEST_F(RobotDaemonTest, UnknownStateVariantNameIsAConfigError) {
+  proto::LinkConfig link;
+  link.set_go1_state("821-xor");
+  EXPECT_THROW(MakeCodec("go1", link), ConfigError);
 }
 
 }  // namespace
