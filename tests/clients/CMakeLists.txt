@@ -12,6 +12,9 @@ endif()
 morphd_test(clients_stoch5_wire_test
   SOURCES stoch5_wire_test.cc
   DEPS morphd::robot_client GTest::gtest_main)
+morphd_test(clients_probe_test
+  SOURCES probe_test.cc
+  DEPS morphd::robot_client GTest::gtest_main)
 morphd_test(clients_safety_test
   SOURCES safety_test.cc
   DEPS morphd::safety GTest::gtest_main)
@@ -31,6 +34,8 @@ foreach(cfg go1 stoch5 sim-go1 sim-stoch5)
             --description=${PROJECT_SOURCE_DIR}/sim/robots/${_robot}.txtpb --log.file=)
   set_tests_properties(clients.deploy_config_${cfg} PROPERTIES PASS_REGULAR_EXPRESSION "config ok")
 endforeach()
+add_test(NAME clients.probe_help_lists_it COMMAND morphd-robot --help)
+set_tests_properties(clients.probe_help_lists_it PROPERTIES PASS_REGULAR_EXPRESSION "--probe ")
 add_test(NAME clients.daemon_names_a_bad_flag COMMAND morphd-robot --check --safety.ramp_s=0
          --description=${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
 set_tests_properties(clients.daemon_names_a_bad_flag PROPERTIES
