@@ -38,6 +38,9 @@ proto::RobotDaemonConfig DaemonConfig(const KinematicGo1& robot, const FakeServe
   c.set_robot("go1");
   c.mutable_link()->set_robot_port(robot.port());
   c.mutable_link()->set_rate_hz(500);
+  // Not the subject here: the default 0.1 s stopped a kinematic robot starved by a loaded
+  // 2-core machine running four of these tests at once.
+  c.mutable_link()->set_state_timeout_s(0.5);
   auto* e = c.mutable_session()->add_server();
   e->set_tcp_port(server.tcp_port());
   c.mutable_safety()->set_stand_up_s(0.2);
@@ -48,20 +51,26 @@ proto::RobotDaemonConfig DaemonConfig(const KinematicGo1& robot, const FakeServe
   return c;
 }
 
-// The whole daemon over the real Go1 wire and the real session: the server answers, stops
-// (killed), comes back. The robot holds, ramps to the crouch, then blends back to the policy.
-TEST_F(RobotDaemonTest, HoldsCrouchesAndResumesWhenTheServerDiesAndReturns) {
+// The whole daemon over the real Go1 wire and the real session, once per LowState firmware
+// variant (detected, as shipped): the server answers, stops (killed), comes back. The robot
+// holds, ramps to the crouch, then blends back to the policy.
+class RobotDaemonVariantTest : public morphd::testing::LogCheckedTest,
+                               public ::testing::WithParamInterface<const char*> {};
+
+TEST_P(RobotDaemonVariantTest, HoldsCrouchesAndResumesWhenTheServerDiesAndReturns) {
   ExpectLog(spdlog::level::warn, "ramping to crouch");
   ExpectLog(spdlog::level::warn, "safe pose reached");
   ExpectLog(spdlog::level::warn, "no session with");
   ExpectLog(spdlog::level::warn, "server closed the connection");
-  KinematicGo1 robot;
+  const auto variant = go1::ParseVariant(GetParam());
+  ASSERT_TRUE(variant);
+  KinematicGo1 robot(*variant);
   FakeServer server;
   server.set_action_value(0.05f);
   server.Start();
   const auto desc = testing::Go1Description();
   auto cfg = DaemonConfig(robot, server);
-  UdpLinkBackend backend(cfg.link(), MakeGo1Codec(true));
+  UdpLinkBackend backend(cfg.link(), MakeCodec("go1", cfg.link()));
   ClientSession session(cfg.session(), desc);
   RobotDaemon daemon(cfg, desc, &backend, &session);
   std::thread run([&] { EXPECT_EQ(daemon.Run(), 0); });
@@ -88,7 +97,11 @@ TEST_F(RobotDaemonTest, HoldsCrouchesAndResumesWhenTheServerDiesAndReturns) {
   EXPECT_GT(backend.counters().received, 1000u);  // ~500 Hz inner loop over ~4 s
   EXPECT_EQ(backend.counters().bad_packets, 0u);
   EXPECT_GT(robot.commands(), 1000u);
+  EXPECT_THAT(backend.state_variant(), ::testing::HasSubstr(std::string(GetParam()) + " detected"));
 }
+
+INSTANTIATE_TEST_SUITE_P(Go1Variants, RobotDaemonVariantTest,
+                         ::testing::Values("807-xor", "807-plain", "820-xor", "820-plain"));
 
 TEST_F(RobotDaemonTest, ExcessiveTiltStopsTheRobot) {
   ExpectLog(spdlog::level::err, "tilt roll=1.20");
