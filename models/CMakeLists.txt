@@ -1,29 +1,37 @@
 # The policy: network, diffusion sampler, trainer, behaviour-cloning baseline, model files.
 # May use Eigen and proto/ only.
 #
-# Instruction set. MORPHD_NATIVE=ON compiles models/ (and whatever links it) for the build
-# machine (-march=native: fastest, not portable). Otherwise MORPHD_AVX2=ON (default) targets
-# x86-64 with AVX2 + FMA (Haswell, 2013, and later; every Intel NUC and server CPU in service):
-# the kernels run about 2x faster than the SSE2 baseline, and the binary still runs on any
-# such machine. MORPHD_AVX2=OFF gives plain x86-64 (SSE2). The flags are PUBLIC so that every
-# translation unit that instantiates Eigen with models/ types agrees on vector width and
-# alignment (mixing them would break Eigen's ODR and alignment assumptions).
-option(MORPHD_NATIVE "Compile models/ with -march=native (fast, not portable)" OFF)
-option(MORPHD_AVX2 "Compile models/ for x86-64 with AVX2 and FMA (when MORPHD_NATIVE is OFF)" ON)
-set(MORPHD_MODELS_ARCH_FLAGS "")
-if(MORPHD_NATIVE)
-  set(MORPHD_MODELS_ARCH_FLAGS -march=native)
-elseif(MORPHD_AVX2 AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  set(MORPHD_MODELS_ARCH_FLAGS -mavx2 -mfma)
+# Instruction set: one binary for every x86-64 CPU. The compute kernels (inference and
+# training, models/kernels.h) are compiled three times, each copy in its own translation unit
+# with its own flags (kernels_generic.cc: none, kernels_avx2.cc: AVX2+FMA, kernels_avx512.cc:
+# AVX-512 F/VL/BW/DQ); models/kernels.cc picks one at start-up from CPUID (MORPHD_KERNEL
+# forces one). The flags are PRIVATE to those three files: every other file of the program,
+# models/ included, is compiled for the plain target, so no Eigen or standard-library code
+# compiled for a wider ISA can be shared with it (kernels_isa.inc renames Eigen there).
+# MORPHD_X86_KERNELS=OFF (or a non-x86 target) builds the portable set only.
+set(MORPHD_X86_KERNELS_DEFAULT OFF)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(MORPHD_X86_KERNELS_DEFAULT ON)
 endif()
+option(MORPHD_X86_KERNELS "Compile the AVX2 and AVX-512 kernel sets (x86-64 only)"
+       ${MORPHD_X86_KERNELS_DEFAULT})
+set(MORPHD_KERNEL_SOURCES kernels_generic.cc)
+if(MORPHD_X86_KERNELS)
+  list(APPEND MORPHD_KERNEL_SOURCES kernels_avx2.cc kernels_avx512.cc)
+  set_source_files_properties(kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(kernels_avx512.cc PROPERTIES COMPILE_OPTIONS
+    "-mavx512f;-mavx512vl;-mavx512bw;-mavx512dq;-mavx2;-mfma;-Wno-maybe-uninitialized")
+endif()
+# The kernels are written as a*b + c; let the compiler fuse them into FMA instructions.
+set_property(SOURCE ${MORPHD_KERNEL_SOURCES} APPEND PROPERTY COMPILE_OPTIONS "-ffp-contract=fast")
 
 morphd_library(models
-  SOURCES policy.cc kernels.cc schedule.cc layout.cc model_file.cc
+  SOURCES policy.cc kernels.cc ${MORPHD_KERNEL_SOURCES} schedule.cc layout.cc model_file.cc
   DEPS morphd::proto Eigen3::Eigen Threads::Threads
 )
-target_compile_options(morphd_models PUBLIC ${MORPHD_MODELS_ARCH_FLAGS})
-# The kernels are written as a*b + c; let the compiler fuse them into FMA instructions.
-set_source_files_properties(kernels.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")
+if(MORPHD_X86_KERNELS)
+  set_source_files_properties(kernels.cc PROPERTIES COMPILE_DEFINITIONS "MORPHD_X86_KERNELS=1")
+endif()
 
 # The trainer (hand-written backprop, Adam, EMA, checkpoints). Server and clients never link it.
 morphd_library(trainer

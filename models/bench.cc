@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstdio>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -52,58 +53,13 @@ double TimePerCall(const std::function<void()>& f, double min_s, int reps) {
   return best;
 }
 
-// The matrix products of one action for B rows, in Eigen, sized like the policy: the
-// encoders and condition part once, then K steps of the MLP (no activations, no sampler).
-struct GemmShapes {
-  std::vector<MatF> w_begin, x_begin, y_begin;
-  std::vector<MatF> w_step, x_step, y_step;
-  int K;
-  GemmShapes(const Layout& L, int K_, int B) : K(K_) {
-    auto add = [&](std::vector<MatF>& w, std::vector<MatF>& x, std::vector<MatF>& y, int out,
-                   int in) {
-      w.push_back(MatF::Random(out, in));
-      x.push_back(MatF::Random(in, B));
-      y.push_back(MatF::Zero(out, B));
-    };
-    for (int s = 0; s < L.hist_len; ++s) {
-      add(w_begin, x_begin, y_begin, 3 * L.hidden, L.step_dim);
-      add(w_begin, x_begin, y_begin, 3 * L.hidden, L.hidden);
-    }
-    add(w_begin, x_begin, y_begin, L.width, L.cond_dim);
-    if (L.diffusion) add(w_step, x_step, y_step, L.width, L.action_dim);
-    for (int l = 1; l < L.layers; ++l) add(w_step, x_step, y_step, L.mlp_out(l), L.mlp_in(l));
-  }
-  void Run() {
-    for (size_t i = 0; i < w_begin.size(); ++i) y_begin[i].noalias() = w_begin[i] * x_begin[i];
-    for (int k = 0; k < K; ++k)
-      for (size_t i = 0; i < w_step.size(); ++i) y_step[i].noalias() = w_step[i] * x_step[i];
-  }
-};
-
-// The products of one training step at batch N: forward W X, backward dW = dY X^T, dX = W^T dY.
-struct TrainGemms {
-  std::vector<MatF> w, x, y, dw, dx;
-  explicit TrainGemms(const Layout& L, int N) {
-    auto add = [&](int out, int in) {
-      w.push_back(MatF::Random(out, in));
-      x.push_back(MatF::Random(in, N));
-      y.push_back(MatF::Random(out, N));
-      dw.push_back(MatF::Zero(out, in));
-      dx.push_back(MatF::Zero(in, N));
-    };
-    for (int s = 0; s < L.hist_len; ++s) {
-      add(3 * L.hidden, L.step_dim);
-      add(3 * L.hidden, L.hidden);
-    }
-    for (int l = 0; l < L.layers; ++l) add(L.mlp_out(l), L.mlp_in(l));
-  }
-  void Run() {
-    for (size_t i = 0; i < w.size(); ++i) {
-      y[i].noalias() = w[i] * x[i];
-      dw[i].noalias() = y[i] * x[i].transpose();
-      dx[i].noalias() = w[i].transpose() * y[i];
-    }
-  }
+// Eigen's matrix products alone for the same shapes, in the active kernel set's translation
+// unit (same ISA as the kernels): the roofline a GEMM-based implementation could reach.
+struct GemmBound {
+  std::unique_ptr<kernels::Products> p;
+  GemmBound(const Layout& L, int K, int n, bool training)
+      : p(kernels::Active().new_products(MakeNetShape(L), K, n, training)) {}
+  void Run() { p->Run(); }
 };
 
 // Varied inputs: random history, the three Table I profiles, a trot or bound command.
@@ -131,19 +87,23 @@ std::string Num(double v) {
 int RunPolicyBench(const std::vector<std::string>& args) {
   std::string json_path;
   bool quick = false;
+  bool train_only = false;
   int max_b = 256;
   for (size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--help" || args[i] == "-h") {
       std::printf(
-          "usage: morphd bench policy [--json FILE] [--quick] [--max-batch N]\n"
+          "usage: morphd bench policy [--json FILE] [--quick] [--max-batch N] [--train-only]\n"
           "  One 60-step DDPM action at B = 1 on one thread; throughput (actions/s, GFLOP/s) for\n"
-          "  B = 1..256; training samples/s at batch 4096 (--quick: 1024). Beside each: the plain\n"
-          "  reference path and Eigen's matrix-product throughput for the same shapes.\n");
+          "  B = 1..256; training samples/s at batch 4096 (--quick: 1024) on 1 and 2 threads.\n"
+          "  Beside each: the plain reference path and Eigen's matrix-product throughput for the\n"
+          "  same shapes in the same kernel set (MORPHD_KERNEL=generic|avx2|avx512 forces one).\n");
       return 0;
     } else if (args[i] == "--json" && i + 1 < args.size()) {
       json_path = args[++i];
     } else if (args[i] == "--quick") {
       quick = true;
+    } else if (args[i] == "--train-only") {
+      train_only = true;
     } else if (args[i] == "--max-batch" && i + 1 < args.size()) {
       max_b = std::stoi(args[++i]);
     } else {
@@ -159,16 +119,22 @@ int RunPolicyBench(const std::vector<std::string>& args) {
   const int K = policy->diffusion_steps();
   const double flops_action = 2.0 * (policy->begin_macs() + double(K) * policy->step_macs());
   std::string j = "{\n";
-  j += "  \"build\": {\"isa\": \"" + std::string(kernels::InstructionSet()) +
-       "\", \"vector_floats\": " + std::to_string(kernels::VectorWidth()) +
-       ", \"source_revision\": \"" + kSourceRevision + "\", \"eigen_simd\": \"" +
-       Eigen::SimdInstructionSetsInUse() + "\"},\n";
+  const kernels::KernelSet& ks = kernels::Active();
+  std::string supported;
+  for (const kernels::KernelSet* k : kernels::Supported())
+    supported += std::string(supported.empty() ? "\"" : ", \"") + k->name + "\"";
+  j += "  \"build\": {\"kernel\": \"" + std::string(ks.name) + "\", \"kernel_isa\": \"" + ks.isa +
+       "\", \"cpu_runs\": [" + supported + "], \"vector_floats\": " +
+       std::to_string(ks.vector_floats) + ", \"source_revision\": \"" + kSourceRevision +
+       "\", \"eigen_simd\": \"" + ks.eigen_simd() + "\"},\n";
+  std::fprintf(stderr, "kernel %s\n", kernels::Describe().c_str());
   j += "  \"model\": {\"K\": " + std::to_string(K) + ", \"mlp_width\": " +
        std::to_string(L.width) + ", \"mlp_layers\": " + std::to_string(L.layers) +
        ", \"step_macs\": " + std::to_string(policy->step_macs()) + ", \"begin_macs\": " +
        std::to_string(policy->begin_macs()) + ", \"flops_per_action\": " + Num(flops_action) +
        "},\n";
 
+  if (!train_only) {
   // --- One action at B = 1, one thread.
   std::vector<obs::PolicyInput> inputs;
   for (int r = 0; r < 256; ++r) inputs.push_back(BenchInput(r));
@@ -184,7 +150,7 @@ int RunPolicyBench(const std::vector<std::string>& args) {
   const double t_ref = TimePerCall(
       [&] { SampleReference(*policy, inputs[0], SampleOptions{SamplerKind::kDdpm, K, 0.f, ++seed}, out); },
       min_s, reps);
-  GemmShapes g1(L, K, 1);
+  GemmBound g1(L, K, 1, false);
   const double t_gemv = TimePerCall([&] { g1.Run(); }, min_s, reps);
   j += "  \"single_action_b1\": {\"ours_ms\": " + Num(t_ours * 1e3) + ", \"reference_ms\": " +
        Num(t_ref * 1e3) + ", \"eigen_same_products_ms\": " + Num(t_gemv * 1e3) +
@@ -217,7 +183,7 @@ int RunPolicyBench(const std::vector<std::string>& args) {
             SampleReference(*policy, inputs[r], SampleOptions{SamplerKind::kDdpm, K, 0.f, ++seed}, out);
         },
         min_s, reps);
-    GemmShapes g(L, K, B);
+    GemmBound g(L, K, B, false);
     const double t_g = TimePerCall([&] { g.Run(); }, min_s, reps);
     const double ours_gf = B * flops_action / t / 1e9, gemm_gf = B * flops_action / t_g / 1e9;
     j += std::string(first ? "" : ",\n") + "    {\"B\": " + std::to_string(B) +
@@ -240,7 +206,8 @@ int RunPolicyBench(const std::vector<std::string>& args) {
     std::fprintf(stderr, "B=%d threads 1 -> 2: %.0f -> %.0f actions/s\n", B, B / t1, B / t2);
   }
 
-  // --- Training throughput (paper sizes).
+  }
+  // --- Training throughput (paper sizes), 1 and 2 threads (results do not depend on it).
   {
     const int N = quick ? 1024 : 4096;
     proto::TrainConfig cfg;
@@ -249,21 +216,30 @@ int RunPolicyBench(const std::vector<std::string>& args) {
     cfg.set_log_every(0);
     cfg.set_val_fraction(0);
     Trainer trainer(arch, {}, cfg, SyntheticData(8192, 1, false));
-    trainer.Step();  // warm-up (allocates caches)
-    const int steps = quick ? 2 : 3;
-    double best = 1e30;
-    for (int s = 0; s < steps; ++s) {
-      const auto t0 = Clock::now();
-      trainer.Step();
-      best = std::min(best, std::chrono::duration<double>(Clock::now() - t0).count());
-    }
-    TrainGemms tg(L, N);
+    GemmBound tg(L, K, N, true);
     const double t_g = TimePerCall([&] { tg.Run(); }, min_s, reps);
-    j += "  \"training\": {\"batch\": " + std::to_string(N) + ", \"samples_per_s\": " +
-         Num(N / best) + ", \"eigen_gemm_bound_samples_per_s\": " + Num(N / t_g) +
-         ", \"fraction_of_gemm_bound\": " + Num(t_g / best) + "}\n";
-    std::fprintf(stderr, "training batch %d: %.0f samples/s (GEMM-only bound %.0f)\n", N, N / best,
-                 N / t_g);
+    const int steps = quick ? 2 : 3;
+    j += "  \"training\": {\"batch\": " + std::to_string(N) + ", \"kernel\": \"" + ks.name +
+         "\", \"eigen_gemm_bound_samples_per_s\": " + Num(N / t_g) + ", \"threads\": [";
+    double one = 0;
+    for (int th : {1, 2}) {
+      trainer.SetThreads(th);
+      trainer.Step();  // warm-up (allocates caches)
+      double best = 1e30;
+      for (int s = 0; s < steps; ++s) {
+        const auto t0 = Clock::now();
+        trainer.Step();
+        best = std::min(best, std::chrono::duration<double>(Clock::now() - t0).count());
+      }
+      if (th == 1) one = N / best;
+      j += std::string(th == 1 ? "" : ", ") + "{\"threads\": " + std::to_string(th) +
+           ", \"samples_per_s\": " + Num(N / best) + ", \"fraction_of_gemm_bound\": " +
+           Num(t_g / best / th) + "}";
+      std::fprintf(stderr, "training batch %d, %d thread(s): %.0f samples/s (one-thread GEMM-only bound %.0f)\n",
+                   N, th, N / best, N / t_g);
+    }
+    j += "], \"samples_per_s\": " + Num(one) + ", \"fraction_of_gemm_bound\": " +
+         Num(one * t_g / N) + "}\n";
   }
   j += "}\n";
   std::fputs(j.c_str(), stdout);

@@ -1,13 +1,25 @@
-// The inference kernels: a dense layer over a block of rows with packed weights, and ELU.
-// Written with GCC vector extensions, so the same source compiles to SSE2, AVX2+FMA or
-// AVX-512 depending on the target flags (models/CMakeLists.txt: MORPHD_NATIVE, MORPHD_AVX2).
+// The compute kernels, one set per instruction set, chosen once at start-up.
+//
+// Inference: a dense layer over a block of rows with packed weights, and ELU, written with GCC
+// vector extensions. Training: the network's fused forward/backward (models/network.h, Eigen).
+// Each set is compiled in its own translation unit with its own ISA flags (kernels_generic.cc,
+// kernels_avx2.cc: -mavx2 -mfma, kernels_avx512.cc: -mavx512f/vl/bw/dq; models/CMakeLists.txt);
+// no other file of the program is compiled with those flags. The first call picks the best set
+// the CPU supports (CPUID); the environment variable MORPHD_KERNEL=generic|avx2|avx512 forces
+// one (an unknown or unsupported name is a startup error naming what this CPU supports).
+//
 // Layouts: activations are row-major, one sample per row (rows x features, leading dim ld).
 // Weights are packed in panels of kPanel output columns: panel p holds, for every input k,
-// the kPanel floats W[p*kPanel .. p*kPanel+kPanel-1][k], contiguous and 64-byte aligned.
+// the kPanel floats W[p*kPanel .. p*kPanel+kPanel-1][k], contiguous and 64-byte aligned. The
+// packing is the same for every kernel set.
 // Pure functions on caller memory; no allocation; thread-safe on disjoint outputs.
 #pragma once
 
 #include <cstddef>
+#include <string>
+#include <vector>
+
+#include "models/net_shape.h"
 
 namespace morphd::models::kernels {
 
@@ -19,16 +31,76 @@ inline size_t PackedSize(int out, int in) { return static_cast<size_t>(PaddedOut
 // output columns past `out`.
 void PackWeights(const float* W, int out, int in, int ldw, float* packed);
 
-// Y[r][j] = act( sum_k X[r][k] Wp[k][j] + bias[j] + add[r][j] ),  r < rows, j < outp.
-// bias and add may be null; outp = PaddedOut(out). elu: apply ELU (alpha 1).
-void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
-           const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu);
+// One training batch (or chunk of one) in normalised units: column-major arrays, one sample
+// per column, columns contiguous (models/network.h BatchView).
+struct TrainBatch {
+  int n = 0;
+  const float* z = nullptr;       // input_dim x n
+  const float* x = nullptr;       // action_dim x n (diffusion only)
+  const float* s = nullptr;       // n timestep fractions k / K (diffusion only)
+  const float* target = nullptr;  // action_dim x n
+};
 
-// ELU in place on n floats (the same approximation as Dense's: |error| < 2e-7 abs).
-void EluInPlace(float* x, int n);
+// The training network of one kernel set (models/network.h Network<float>): keeps its forward
+// caches, so one per thread.
+class TrainNet {
+ public:
+  virtual ~TrainNet();
+  // Squared error / (mean_over * action_dim); with grad non-null writes dLoss/dparams
+  // (shape.total floats, overwritten). mean_over = 0: the batch's own size.
+  virtual float Loss(const float* params, const TrainBatch& batch, float* grad,
+                     int mean_over) = 0;
+};
 
-// Vector width in floats this build's kernels use (4 SSE, 8 AVX2, 16 AVX-512).
-int VectorWidth();
-const char* InstructionSet();
+// Eigen's matrix products alone for the network's shapes, in one kernel set's translation
+// unit (the roofline `morphd bench policy` compares against: same ISA as the kernels).
+class Products {
+ public:
+  virtual ~Products();
+  virtual void Run() = 0;
+};
+
+// One kernel set. Every entry is a plain function pointer into that set's translation unit.
+struct KernelSet {
+  const char* name;     // "generic", "avx2", "avx512"
+  const char* isa;      // what it was compiled for, e.g. "avx512f+vl+bw+dq+fma"
+  int vector_floats;    // vector width of the inference kernels (4, 8, 16)
+  // Y[r][j] = act( sum_k X[r][k] Wp[k][j] + bias[j] + add[r][j] ),  r < rows, j < outp.
+  // bias and add may be null; outp = PaddedOut(out). elu: apply ELU (alpha 1).
+  void (*dense)(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
+                const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu);
+  // ELU in place on n floats (the same approximation as dense's: |error| < 2e-7 abs).
+  void (*elu_in_place)(float* x, int n);
+  // A new training network for the shape (caller owns it).
+  TrainNet* (*new_train_net)(const NetShape& shape);
+  // training: the products of one training step at batch n (per layer forward W X, backward
+  // dW = dY X^T and dX = W^T dY; the GRU's per step). Otherwise those of one action for n
+  // rows: encoders and condition part once, then K steps of the MLP.
+  Products* (*new_products)(const NetShape& shape, int K, int n, bool training);
+  // Eigen's SIMD description inside this set's translation unit.
+  const char* (*eigen_simd)();
+};
+
+// The set in use (chosen on the first call; see above). Throws std::runtime_error when
+// MORPHD_KERNEL names a set that is unknown or that this CPU cannot run.
+const KernelSet& Active();
+// Every set compiled into this binary that this CPU can run, best first.
+std::vector<const KernelSet*> Supported();
+// A set by name, or null when it is not compiled in or this CPU cannot run it.
+const KernelSet* Find(const std::string& name);
+// Every set compiled into this binary (whether or not this CPU runs it).
+std::vector<std::string> CompiledNames();
+
+// The active set's functions (what the inference path calls).
+inline void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
+                  const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
+  Active().dense(X, ldx, rows, in, Wp, outp, bias, add, ldadd, Y, ldy, elu);
+}
+inline void EluInPlace(float* x, int n) { Active().elu_in_place(x, n); }
+inline int VectorWidth() { return Active().vector_floats; }
+inline const char* InstructionSet() { return Active().name; }
+
+// "avx512 (supported: avx512 avx2 generic)": for `morphd version` and bench JSON.
+std::string Describe();
 
 }  // namespace morphd::models::kernels

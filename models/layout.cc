@@ -118,4 +118,42 @@ void InitParams(const Layout& L, uint64_t seed, float* params) {
   }
 }
 
+NetShape MakeNetShape(const Layout& L) {
+  NetShape s;
+  s.diffusion = L.diffusion;
+  s.hist_len = L.hist_len;
+  s.step_dim = L.step_dim;
+  s.hidden = L.hidden;
+  s.profile_dim = L.profile_dim;
+  s.profile_embed = L.profile_embed;
+  s.gait_dim = L.gait_dim;
+  s.gait_embed = L.gait_embed;
+  s.command_dim = L.command_dim;
+  s.time_embed = L.time_embed;
+  s.action_dim = L.action_dim;
+  s.width = L.width;
+  s.layers = L.layers;
+  s.in0 = L.in0;
+  s.input_dim = L.input_dim;
+  s.total = L.total;
+  s.gru_w_ih = L.tensors[L.gru_w_ih].offset;
+  s.gru_w_hh = L.tensors[L.gru_w_hh].offset;
+  s.gru_b_ih = L.tensors[L.gru_b_ih].offset;
+  s.gru_b_hh = L.tensors[L.gru_b_hh].offset;
+  s.prof_w = L.tensors[L.prof_w].offset;
+  s.prof_b = L.tensors[L.prof_b].offset;
+  s.gait_w = L.tensors[L.gait_w].offset;
+  s.gait_b = L.tensors[L.gait_b].offset;
+  if (L.diffusion) {
+    s.time_w = L.tensors[L.time_w].offset;
+    s.time_b = L.tensors[L.time_b].offset;
+  }
+  if (L.layers > NetShape::kMaxLayers) throw ModelFileError("mlp_layers above NetShape::kMaxLayers");
+  for (int l = 0; l < L.layers; ++l) {
+    s.mlp_w[l] = L.tensors[L.mlp_w[l]].offset;
+    s.mlp_b[l] = L.tensors[L.mlp_b[l]].offset;
+  }
+  return s;
+}
+
 }  // namespace morphd::models

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "models/net_shape.h"
 #include "proto/model.pb.h"
 
 namespace morphd::models {
@@ -62,5 +63,7 @@ Layout MakeLayout(const proto::ModelArchitecture& arch);
 // PyTorch-style initialisation: U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for Linear weights and
 // biases, U(-1/sqrt(H), 1/sqrt(H)) for the GRU. `params` has layout.total floats.
 void InitParams(const Layout& layout, uint64_t seed, float* params);
+// The plain-struct form the training kernels take (models/net_shape.h).
+NetShape MakeNetShape(const Layout& layout);
 
 }  // namespace morphd::models

@@ -1,10 +1,18 @@
 #include "models/trainer.h"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <cstdlib>
 #include <ctime>
+#include <exception>
+#include <functional>
+#include <mutex>
 #include <numeric>
 #include <stdexcept>
+#include <thread>
 
 #include "models/model_file.h"
 #include "proto/logging.h"
@@ -13,6 +21,33 @@
 namespace morphd::models {
 namespace {
 constexpr char kCheckpointMagic[8] = {'M', 'O', 'R', 'P', 'H', 'D', 'C', '\0'};
+
+// Parameters per block of the fused optimiser pass (fixed, so the clip norm's partial sums,
+// and with them every result, do not depend on the thread count).
+constexpr size_t kParamBlock = 16384;
+
+int DefaultThreads() {
+  if (const char* e = std::getenv("MORPHD_TRAIN_THREADS"); e && *e) {
+    char* end = nullptr;
+    const long n = std::strtol(e, &end, 10);
+    if (*end != '\0' || n < 1 || n > 64)
+      throw std::invalid_argument(std::string("MORPHD_TRAIN_THREADS must be 1..64, got '") + e +
+                                  "'");
+    return static_cast<int>(n);
+  }
+  const unsigned hw = std::thread::hardware_concurrency();
+  return static_cast<int>(std::clamp(hw, 1u, 64u));
+}
+
+// One Adam update of one element (bias corrections c1, c2), in double, stored as float.
+inline void AdamElement(double lr, double b1, double b2, double eps, double c1, double c2,
+                        float g, float& p, float& m, float& v) {
+  const double mi = b1 * m + (1.0 - b1) * g;
+  const double vi = b2 * v + (1.0 - b2) * double(g) * g;
+  m = static_cast<float>(mi);
+  v = static_cast<float>(vi);
+  p = static_cast<float>(p - lr * (mi / c1) / (std::sqrt(vi / c2) + eps));
+}
 
 std::string Eta(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "?";
@@ -49,14 +84,81 @@ void AdamStep(double lr, double b1, double b2, double eps, int64_t t, float* p, 
   const double c2 = 1.0 - std::pow(b2, static_cast<double>(t));
   // Per element in double (exact coefficients), stored as float. trainer.cc is compiled with
   // -ffp-contract=off so vectorised and scalar iterations round alike (bit-exact resume).
-  for (size_t i = 0; i < n; ++i) {
-    const double mi = b1 * m[i] + (1.0 - b1) * g[i];
-    const double vi = b2 * v[i] + (1.0 - b2) * double(g[i]) * g[i];
-    m[i] = static_cast<float>(mi);
-    v[i] = static_cast<float>(vi);
-    p[i] = static_cast<float>(p[i] - lr * (mi / c1) / (std::sqrt(vi / c2) + eps));
-  }
+  for (size_t i = 0; i < n; ++i) AdamElement(lr, b1, b2, eps, c1, c2, g[i], p[i], m[i], v[i]);
 }
+
+// Helper threads that run numbered jobs; the calling thread takes part (it is thread 0).
+struct Trainer::Pool {
+  explicit Pool(int threads) : n(threads) {
+    for (int i = 1; i < n; ++i) helpers.emplace_back([this, i] { Loop(i); });
+  }
+  ~Pool() {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      stop = true;
+    }
+    go.notify_all();
+    for (auto& t : helpers) t.join();
+  }
+  // Runs f(job, thread) for every job in [0, jobs); returns when all are done. Rethrows the
+  // first exception a job threw.
+  void Run(int jobs, const std::function<void(int, int)>& f) {
+    if (n == 1 || jobs <= 1) {
+      for (int j = 0; j < jobs; ++j) f(j, 0);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      fn = &f;
+      total = jobs;
+      next.store(0);
+      busy = n - 1;
+      error = nullptr;
+      ++generation;
+    }
+    go.notify_all();
+    Work(0);
+    std::unique_lock<std::mutex> lock(mu);
+    done.wait(lock, [&] { return busy == 0; });
+    fn = nullptr;
+    if (error) std::rethrow_exception(error);
+  }
+  void Work(int thread) {
+    for (int j; (j = next.fetch_add(1)) < total;) {
+      try {
+        (*fn)(j, thread);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!error) error = std::current_exception();
+      }
+    }
+  }
+  void Loop(int thread) {
+    uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        go.wait(lock, [&] { return stop || generation != seen; });
+        if (stop) return;
+        seen = generation;
+      }
+      Work(thread);
+      std::lock_guard<std::mutex> lock(mu);
+      if (--busy == 0) done.notify_one();
+    }
+  }
+
+  const int n;
+  std::vector<std::thread> helpers;
+  std::mutex mu;
+  std::condition_variable go, done;
+  const std::function<void(int, int)>* fn = nullptr;
+  std::atomic<int> next{0};
+  int total = 0, busy = 0;
+  uint64_t generation = 0;
+  bool stop = false;
+  std::exception_ptr error;
+};
 
 double EmaDecay(int64_t step, double max_decay) {
   return std::min(max_decay, 1.0 - std::pow(1.0 + static_cast<double>(step), -0.75));
@@ -71,7 +173,7 @@ Trainer::Trainer(const proto::ModelArchitecture& arch, const proto::DiffusionSch
       schedule_(schedule),
       data_(std::move(data)),
       rng_(config.seed()),
-      net_(layout_) {
+      kernels_(&kernels::Active()) {
   const Layout& L = layout_;
   const int N = data_.size();
   if (data_.inputs.rows() != L.input_dim || data_.actions.rows() != L.action_dim ||
@@ -126,81 +228,179 @@ Trainer::Trainer(const proto::ModelArchitecture& arch, const proto::DiffusionSch
   m_.assign(L.total, 0.f);
   v_.assign(L.total, 0.f);
   ema_ = params_;
+  pool_ = std::make_unique<Pool>(DefaultThreads());
 }
 
-void Trainer::MakeBatch(const std::vector<int>& idx, Rng& rng, Batch<float>* b) const {
+Trainer::~Trainer() = default;
+
+void Trainer::SetThreads(int threads) {
+  if (threads < 1 || threads > 64) throw std::invalid_argument("trainer threads must be 1..64");
+  pool_ = std::make_unique<Pool>(threads);
+  nets_.clear();
+}
+int Trainer::threads() const { return pool_->n; }
+
+void Trainer::SetKernels(const kernels::KernelSet& k) {
+  kernels_ = &k;
+  nets_.clear();
+}
+
+void Trainer::EnsureNets() const {
+  if (static_cast<int>(nets_.size()) == pool_->n) return;
+  nets_.clear();
+  const NetShape shape = MakeNetShape(layout_);
+  for (int i = 0; i < pool_->n; ++i) nets_.emplace_back(kernels_->new_train_net(shape));
+}
+
+kernels::TrainBatch Trainer::BatchData::View(int begin, int n) const {
+  kernels::TrainBatch b;
+  b.n = n;
+  b.z = z.data() + static_cast<size_t>(begin) * input_dim;
+  b.target = target.data() + static_cast<size_t>(begin) * action_dim;
+  if (!x.empty()) {
+    b.x = x.data() + static_cast<size_t>(begin) * action_dim;
+    b.s = s.data() + begin;
+  }
+  return b;
+}
+void Trainer::MakeBatch(const std::vector<int>& idx, Rng& rng, BatchData* b) const {
   const Layout& L = layout_;
   const int n = static_cast<int>(idx.size());
-  b->z.resize(L.input_dim, n);
-  b->target.resize(L.action_dim, n);
+  const int A = L.action_dim;
+  b->input_dim = L.input_dim;
+  b->action_dim = A;
+  b->z.resize(static_cast<size_t>(L.input_dim) * n);
+  b->target.resize(static_cast<size_t>(A) * n);
   if (L.diffusion) {
-    b->x.resize(L.action_dim, n);
-    b->s.resize(1, n);
+    b->x.resize(static_cast<size_t>(A) * n);
+    b->s.resize(n);
   }
   const int K = schedule_.steps();
   for (int j = 0; j < n; ++j) {
-    b->z.col(j) = z_.col(idx[j]);
+    std::copy_n(z_.col(idx[j]).data(), L.input_dim, b->z.data() + static_cast<size_t>(j) * L.input_dim);
+    float* t = b->target.data() + static_cast<size_t>(j) * A;
+    const float* a = a_.col(idx[j]).data();
     if (!L.diffusion) {
-      b->target.col(j) = a_.col(idx[j]);
+      std::copy_n(a, A, t);
       continue;
     }
+    float* x = b->x.data() + static_cast<size_t>(j) * A;
     const int k = static_cast<int>(rng.Below(K));
     const float sa = static_cast<float>(std::sqrt(schedule_.alpha_bar(k)));
     const float s1 = static_cast<float>(std::sqrt(1.0 - schedule_.alpha_bar(k)));
-    for (int i = 0; i < L.action_dim; ++i) {
+    for (int i = 0; i < A; ++i) {
       const float e = static_cast<float>(rng.Normal());
-      b->target(i, j) = e;
-      b->x(i, j) = sa * a_(i, idx[j]) + s1 * e;
+      t[i] = e;
+      x[i] = sa * a[i] + s1 * e;
     }
-    b->s(0, j) = static_cast<float>(k) / K;
+    b->s[j] = static_cast<float>(k) / K;
   }
 }
 
-double Trainer::Step() {
+void Trainer::DrawBatch(Rng& rng, BatchData* b) const {
   const int B = config_.batch();
-  batch_idx_.resize(B);
-  for (int j = 0; j < B; ++j) batch_idx_[j] = train_idx_[rng_.Below(train_idx_.size())];
-  MakeBatch(batch_idx_, rng_, &batch_);
-  const double loss = net_.Loss(params_.data(), batch_, grad_.data());
-  // Global gradient-norm clip.
+  std::vector<int> idx(B);
+  for (int j = 0; j < B; ++j) idx[j] = train_idx_[rng.Below(train_idx_.size())];
+  MakeBatch(idx, rng, b);
+}
+
+double Trainer::Step() {
+  EnsureNets();
+  const int B = config_.batch();
+  const size_t P = params_.size();
+  // This step's batch: the one built during the last step, else build it now.
+  if (have_next_) {
+    std::swap(batch_, next_);
+  } else {
+    DrawBatch(rng_, &batch_);
+  }
+  // Job 0 builds the next step's batch (the same draws, in the same order, as building it at
+  // the start of the next step); jobs 1.. are the gradient chunks.
+  rng_before_next_ = rng_;
+  const int chunks = (B + kChunk - 1) / kChunk;
+  chunk_loss_.assign(chunks, 0.0);
+  if (chunks > 1) chunk_grad_.resize(static_cast<size_t>(chunks) * P);
+  pool_->Run(chunks + 1, [&](int job, int thread) {
+    if (job == 0) {
+      DrawBatch(rng_, &next_);
+      return;
+    }
+    const int c = job - 1;
+    const int begin = c * kChunk, n = std::min(kChunk, B - begin);
+    float* g = chunks > 1 ? chunk_grad_.data() + static_cast<size_t>(c) * P : grad_.data();
+    chunk_loss_[c] = nets_[thread]->Loss(params_.data(), batch_.View(begin, n), g, B);
+  });
+  have_next_ = true;
+  double loss = 0;
+  for (double l : chunk_loss_) loss += l;
+  // Sum the chunks' gradients in chunk order, and each block's squared norm.
+  const size_t blocks = (P + kParamBlock - 1) / kParamBlock;
+  block_sq_.assign(blocks, 0.0);
+  pool_->Run(static_cast<int>(blocks), [&](int blk, int) {
+    const size_t i0 = blk * kParamBlock, i1 = std::min(P, i0 + kParamBlock);
+    float* g = grad_.data();
+    if (chunks > 1) {
+      std::copy(chunk_grad_.begin() + i0, chunk_grad_.begin() + i1, g + i0);
+      for (int c = 1; c < chunks; ++c) {
+        const float* gc = chunk_grad_.data() + static_cast<size_t>(c) * P;
+        for (size_t i = i0; i < i1; ++i) g[i] += gc[i];
+      }
+    }
+    double sq = 0;
+    for (size_t i = i0; i < i1; ++i) sq += double(g[i]) * g[i];
+    block_sq_[blk] = sq;
+  });
+  // Global gradient-norm clip, Adam and EMA in one pass over the parameters.
+  float clip = 1.f;
   if (config_.grad_clip() > 0) {
     double sq = 0;
-    for (float g : grad_) sq += double(g) * g;
+    for (double b : block_sq_) sq += b;
     const double norm = std::sqrt(sq);
-    if (norm > config_.grad_clip()) {
-      const float s = static_cast<float>(config_.grad_clip() / norm);
-      for (float& g : grad_) g *= s;
-    }
+    if (norm > config_.grad_clip()) clip = static_cast<float>(config_.grad_clip() / norm);
   }
   ++step_;
-  AdamStep(config_.lr(), config_.beta1(), config_.beta2(), config_.adam_eps(), step_,
-           params_.data(), grad_.data(), m_.data(), v_.data(), params_.size());
-  if (config_.ema()) {
-    const float d = static_cast<float>(EmaDecay(step_ - 1, config_.ema_max_decay()));
-    for (size_t i = 0; i < params_.size(); ++i) ema_[i] = d * ema_[i] + (1.f - d) * params_[i];
-  } else {
-    ema_ = params_;
-  }
+  const double lr = config_.lr(), b1 = config_.beta1(), b2 = config_.beta2();
+  const double eps = config_.adam_eps();
+  const double c1 = 1.0 - std::pow(b1, static_cast<double>(step_));
+  const double c2 = 1.0 - std::pow(b2, static_cast<double>(step_));
+  const bool ema = config_.ema();
+  const float d = static_cast<float>(EmaDecay(step_ - 1, config_.ema_max_decay()));
+  pool_->Run(static_cast<int>(blocks), [&](int blk, int) {
+    const size_t i0 = blk * kParamBlock, i1 = std::min(P, i0 + kParamBlock);
+    float* p = params_.data();
+    float* m = m_.data();
+    float* v = v_.data();
+    float* e = ema_.data();
+    const float* g = grad_.data();
+    for (size_t i = i0; i < i1; ++i) {
+      const float gi = clip == 1.f ? g[i] : g[i] * clip;
+      AdamElement(lr, b1, b2, eps, c1, c2, gi, p[i], m[i], v[i]);
+      e[i] = ema ? d * e[i] + (1.f - d) * p[i] : p[i];
+    }
+  });
   last_loss_ = loss;
   return loss;
 }
 
 double Trainer::ValidationLoss(bool use_ema) const {
   if (val_idx_.empty()) return std::nan("");
-  if (!val_net_) val_net_ = std::make_unique<Network<float>>(layout_);
-  Rng rng(config_.seed() ^ 0x56414cull);  // fixed noise and timesteps
-  double sum = 0;
-  int count = 0;
-  const int chunk = 2048;
-  Batch<float> b;
-  for (size_t s = 0; s < val_idx_.size(); s += chunk) {
-    const std::vector<int> idx(val_idx_.begin() + s,
-                               val_idx_.begin() + std::min(val_idx_.size(), s + chunk));
-    MakeBatch(idx, rng, &b);
-    sum += val_net_->Loss((use_ema ? ema_ : params_).data(), b, nullptr) * idx.size();
-    count += static_cast<int>(idx.size());
+  if (!have_val_) {
+    Rng rng(config_.seed() ^ 0x56414cull);  // fixed noise and timesteps
+    MakeBatch(val_idx_, rng, &val_batch_);
+    have_val_ = true;
   }
-  return sum / count;
+  EnsureNets();
+  const int n = static_cast<int>(val_idx_.size());
+  const int chunks = (n + kChunk - 1) / kChunk;
+  std::vector<double> loss(chunks);
+  const float* w = (use_ema ? ema_ : params_).data();
+  pool_->Run(chunks, [&](int c, int thread) {
+    const int begin = c * kChunk, m = std::min(kChunk, n - begin);
+    loss[c] = nets_[thread]->Loss(w, val_batch_.View(begin, m), nullptr, n);
+  });
+  double sum = 0;
+  for (double l : loss) sum += l;
+  return sum;
 }
 
 void Trainer::Run(int64_t stop_after) {
@@ -275,7 +475,8 @@ void Trainer::SaveCheckpoint(const std::string& path) const {
   c.mutable_adam_m()->Add(m_.begin(), m_.end());
   c.mutable_adam_v()->Add(v_.begin(), v_.end());
   c.mutable_ema()->Add(ema_.begin(), ema_.end());
-  for (uint64_t w : rng_.State()) c.add_rng(w);
+  // The generator as the next step will start from (a batch built ahead is built again).
+  for (uint64_t w : (have_next_ ? rng_before_next_ : rng_).State()) c.add_rng(w);
   c.set_dataset_digest(digest_);
   std::string payload;
   c.SerializeToString(&payload);
@@ -304,6 +505,7 @@ void Trainer::Resume(const std::string& path) {
   std::array<uint64_t, 6> st;
   for (int i = 0; i < 6; ++i) st[i] = c.rng(i);
   rng_.SetState(st);
+  have_next_ = false;
   step_ = c.step();
 }
 

@@ -2,7 +2,10 @@
 // training of the network in models/network.h, with hand-written backprop, Adam, EMA weights,
 // a validation split, checkpoints with bit-exact resume, and a progress line (loss, samples/s,
 // ETA) on the "train" logger. It trains on in-memory arrays, so it does not depend on any
-// dataset file format. Single-threaded (Eigen products); a run is repeatable from its seed.
+// dataset file format. A run is repeatable from its seed and gives the same result on any
+// number of threads: the batch is cut into fixed chunks of kChunk samples, each chunk's
+// gradient is computed on some thread into its own buffer (models/network.h through the active
+// kernel set, models/kernels.h) and the buffers are summed in chunk order.
 // Throws std::invalid_argument on bad data or config, ModelFileError on checkpoint problems.
 #pragma once
 
@@ -10,12 +13,13 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <new>
 #include <span>
 #include <string>
 #include <vector>
 
 #include "models/layout.h"
-#include "models/network.h"
+#include "models/kernels.h"
 #include "models/rng.h"
 #include "models/schedule.h"
 #include "proto/model.pb.h"
@@ -23,9 +27,24 @@
 
 namespace morphd::models {
 
-// Parameter-sized buffers, allocated with Eigen's alignment so that every run (and a resumed
-// run) takes the same vectorised code paths: bit-exact repeatability depends on it.
-using ParamVector = std::vector<float, Eigen::aligned_allocator<float>>;
+// 64-byte aligned storage (a cache line, an AVX-512 vector).
+template <typename T>
+struct Aligned64 {
+  using value_type = T;
+  Aligned64() = default;
+  template <typename U>
+  Aligned64(const Aligned64<U>&) {}
+  T* allocate(size_t n) {
+    return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64)));
+  }
+  void deallocate(T* p, size_t) { ::operator delete(p, std::align_val_t(64)); }
+  template <typename U>
+  bool operator==(const Aligned64<U>&) const { return true; }
+};
+// Parameter-sized and batch buffers, 64-byte aligned so that every run (and a resumed run,
+// on any thread) hands the kernels the same alignment and they take the same vectorised code
+// paths: bit-exact repeatability depends on it (Eigen's AVX code peels to alignment).
+using ParamVector = std::vector<float, Aligned64<float>>;
 
 // Training arrays in physical units. Column j is one sample.
 struct TrainData {
@@ -45,8 +64,11 @@ double EmaDecay(int64_t step, double max_decay);
 
 class Trainer {
  public:
+  static constexpr int kChunk = 256;  // samples per gradient job
+
   Trainer(const proto::ModelArchitecture& arch, const proto::DiffusionSchedule& schedule,
           const proto::TrainConfig& config, TrainData data);
+  ~Trainer();
 
   // Continues from a checkpoint written by SaveCheckpoint on the same data (digest checked)
   // and architecture. Throws ModelFileError saying what does not match.
@@ -68,11 +90,29 @@ class Trainer {
   double last_loss() const { return last_loss_; }
   const Layout& layout() const { return layout_; }
   const ParamVector& params() const { return params_; }
+  // Worker threads (default: MORPHD_TRAIN_THREADS, else the machine's cores, at most 64).
+  // Results do not depend on it.
+  void SetThreads(int threads);
+  int threads() const;
+  // The kernel set the trainer runs (kernels::Active() unless set; tests compare sets).
+  void SetKernels(const kernels::KernelSet& k);
+  const kernels::KernelSet& kernel_set() const { return *kernels_; }
   int train_size() const { return static_cast<int>(train_idx_.size()); }
   int val_size() const { return static_cast<int>(val_idx_.size()); }
 
  private:
-  void MakeBatch(const std::vector<int>& idx, Rng& rng, Batch<float>* b) const;
+  struct Pool;
+  // A batch in normalised units, column-major (kernels::TrainBatch points into it).
+  struct BatchData {
+    int input_dim = 0, action_dim = 0;
+    ParamVector z, x, s, target;  // column-major, one sample per column
+    kernels::TrainBatch View(int begin, int n) const;
+  };
+  // Draws B training indices and builds the batch from `rng` (the only use of the trainer's
+  // generator per step, so a prefetched batch is the next step's batch exactly).
+  void DrawBatch(Rng& rng, BatchData* b) const;
+  void MakeBatch(const std::vector<int>& idx, Rng& rng, BatchData* b) const;
+  void EnsureNets() const;
 
   proto::ModelArchitecture arch_;
   proto::DiffusionSchedule schedule_config_;
@@ -89,10 +129,16 @@ class Trainer {
   Rng rng_;
   int64_t step_ = 0;
   double last_loss_ = 0;
-  Network<float> net_;
-  mutable std::unique_ptr<Network<float>> val_net_;
-  Batch<float> batch_;
-  std::vector<int> batch_idx_;
+  const kernels::KernelSet* kernels_;
+  std::unique_ptr<Pool> pool_;
+  mutable std::vector<std::unique_ptr<kernels::TrainNet>> nets_;  // one per thread
+  BatchData batch_, next_;  // this step's batch, and the next one built during this step
+  bool have_next_ = false;
+  Rng rng_before_next_;     // rng_ as it was before next_ was drawn (checkpoints save it)
+  ParamVector chunk_grad_;  // chunks x total
+  std::vector<double> chunk_loss_, block_sq_;
+  mutable BatchData val_batch_;  // validation inputs, noise and timesteps: fixed, built once
+  mutable bool have_val_ = false;
 };
 
 // A small synthetic conditional dataset for tests and for `morphd train` without a dataset

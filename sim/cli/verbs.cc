@@ -8,6 +8,7 @@
 #include <string>
 
 #include "models/cli.h"
+#include "models/kernels.h"
 #include "proto/observation.h"
 #include "proto/version.h"
 #include "sim/bridge/cli.h"
@@ -34,6 +35,7 @@ int RunVersion(const std::vector<std::string>& args) {
               google::protobuf::internal::VersionString(GOOGLE_PROTOBUF_VERSION).c_str(),
               EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION, SPDLOG_VER_MAJOR,
               SPDLOG_VER_MINOR, SPDLOG_VER_PATCH);
+  std::printf("policy kernels: %s\n", models::kernels::Describe().c_str());
   return 0;
 }
 

@@ -1,7 +1,16 @@
 morphd_test(models_test
   SOURCES schedule_test.cc sampler_test.cc policy_test.cc model_file_test.cc network_test.cc
-          trainer_test.cc
+          trainer_test.cc kernels_test.cc
   DEPS morphd::models morphd::trainer GTest::gtest_main)
+# The policy, trainer and kernel tests again with each narrower kernel set forced
+# (MORPHD_KERNEL, models/kernels.h); skipped where this CPU cannot run that set.
+foreach(kernel avx2 generic)
+  add_test(NAME models_test_kernel_${kernel}
+           COMMAND models_test --gtest_filter=Policy*:Trainer*:Kernels*:Network*)
+  set_tests_properties(models_test_kernel_${kernel} PROPERTIES
+    ENVIRONMENT MORPHD_KERNEL=${kernel} LABELS unit
+    SKIP_REGULAR_EXPRESSION "not a kernel set this CPU runs")
+endforeach()
 # Replaces global operator new to count allocations: its own binary.
 morphd_test(models_alloc_test
   SOURCES policy_alloc_test.cc

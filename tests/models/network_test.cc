@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "models/layout.h"
 #include "models/rng.h"
 #include "tests/support/log_checked_test.h"
 
@@ -133,7 +134,7 @@ TEST_F(NetworkTest, WholeLossGradient) {
       b.s = M(1, N);
       b.s << 0.1, 0.5, 0.9;
     }
-    Network<double> net(L);
+    Network<double> net(MakeNetShape(L));
     std::vector<double> grad(L.total);
     const double loss0 = net.Loss(p.data(), b, grad.data());
     EXPECT_GT(loss0, 0);

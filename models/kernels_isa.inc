@@ -1,0 +1,261 @@
+// One kernel set's translation unit body: included by kernels_generic.cc, kernels_avx2.cc and
+// kernels_avx512.cc after they define MORPHD_ISA_NS (generic, avx2, avx512); each of those is
+// compiled with its own ISA flags (models/CMakeLists.txt), nothing else is.
+//
+// So that the copies never share code at link time: Eigen is renamed in this translation unit
+// (namespace eigen_<isa>; no Eigen type crosses its boundary), everything here lives in
+// namespace morphd::models::kernels::<isa> (network.h in the inline namespace <isa>), and the
+// only way in is the KernelSet of plain function pointers returned by <isa>::Set(). Keep
+// standard-library templates on shared types (std::vector<float>, std::fill on float*, ...)
+// out of this file: their out-of-line copies would be compiled for this ISA and could be
+// picked by the linker for the whole program.
+#ifndef MORPHD_ISA_NS
+#error "define MORPHD_ISA_NS (generic, avx2, avx512) before including kernels_isa.inc"
+#endif
+#define MORPHD_PASTE_(a, b) a##b
+#define MORPHD_PASTE(a, b) MORPHD_PASTE_(a, b)
+#define MORPHD_STR_(x) #x
+#define MORPHD_STR(x) MORPHD_STR_(x)
+#ifdef EIGEN_CORE_H
+#error "kernels_isa.inc must be the first include: Eigen is renamed in this translation unit"
+#endif
+#define Eigen MORPHD_PASTE(eigen_, MORPHD_ISA_NS)
+
+#include <cstring>
+
+#include "models/kernels.h"
+#include "models/network.h"
+
+namespace morphd::models::kernels::MORPHD_ISA_NS {
+namespace {
+
+
+#if defined(__AVX512F__)
+constexpr int kVW = 16;
+#elif defined(__AVX__)
+constexpr int kVW = 8;
+#else
+constexpr int kVW = 4;
+#endif
+constexpr int kVpp = kPanel / kVW;  // vectors per panel
+
+typedef float vf __attribute__((vector_size(kVW * 4), aligned(kVW * 4)));
+typedef float vfu __attribute__((vector_size(kVW * 4), aligned(4), may_alias));
+typedef int vi __attribute__((vector_size(kVW * 4)));
+
+inline vf LoadU(const float* p) { return *reinterpret_cast<const vfu*>(p); }
+inline void StoreU(float* p, vf v) { *reinterpret_cast<vfu*>(p) = v; }
+inline vf Splat(float s) { return vf{} + s; }
+
+// exp(x) - 1 for x <= 0 (Cephes expf polynomial; x clamped at -87).
+inline vf ExpM1Neg(vf x) {
+  x = x < Splat(-87.f) ? Splat(-87.f) : x;
+  const vf fx = x * 1.44269504088896341f;
+  const vi n = __builtin_convertvector(fx - 0.5f, vi);  // round to nearest for fx <= 0
+  const vf nf = __builtin_convertvector(n, vf);
+  vf r = x - nf * 0.693359375f;
+  r = r - nf * -2.12194440e-4f;
+  vf p = Splat(1.9875691500e-4f);
+  p = p * r + 1.3981999507e-3f;
+  p = p * r + 8.3334519073e-3f;
+  p = p * r + 4.1665795894e-2f;
+  p = p * r + 1.6666665459e-1f;
+  p = p * r + 5.0000001201e-1f;
+  const vf y = p * r * r + r + 1.f;
+  const vi bits = (n + 127) << 23;
+  vf scale;
+  std::memcpy(&scale, &bits, sizeof(scale));
+  return y * scale - 1.f;
+}
+
+inline vf Elu(vf x) { return x > Splat(0.f) ? x : ExpM1Neg(x); }
+
+// R rows x NP panels of the output.
+template <int R, int NP>
+inline void Tile(const float* __restrict X, int ldx, int in, const float* __restrict Wp,
+                 size_t pstride, int j0, const float* bias, const float* add, int ldadd,
+                 float* __restrict Y, int ldy, bool elu) {
+  constexpr int NV = NP * kVpp;
+  vf acc[R][NV];
+  for (int r = 0; r < R; ++r)
+    for (int i = 0; i < NV; ++i) acc[r][i] = Splat(0.f);
+  for (int k = 0; k < in; ++k) {
+    vf w[NV];
+    for (int p = 0; p < NP; ++p)
+      for (int v = 0; v < kVpp; ++v)
+        w[p * kVpp + v] = *reinterpret_cast<const vf*>(Wp + p * pstride + k * kPanel + v * kVW);
+    for (int r = 0; r < R; ++r) {
+      const vf xs = Splat(X[r * ldx + k]);
+      for (int i = 0; i < NV; ++i) acc[r][i] += xs * w[i];
+    }
+  }
+  for (int r = 0; r < R; ++r)
+    for (int i = 0; i < NV; ++i) {
+      const int j = j0 + (i / kVpp) * kPanel + (i % kVpp) * kVW;
+      vf t = acc[r][i];
+      if (bias) t += LoadU(bias + j);
+      if (add) t += LoadU(add + r * ldadd + j);
+      if (elu) t = Elu(t);
+      StoreU(Y + r * ldy + j, t);
+    }
+}
+
+template <int R, int NP>
+inline void RowBlock(const float* X, int ldx, int in, const float* Wp, int np, const float* bias,
+                     const float* add, int ldadd, float* Y, int ldy, bool elu) {
+  const size_t pstride = static_cast<size_t>(in) * kPanel;
+  int p = 0;
+  for (; p + NP <= np; p += NP)
+    Tile<R, NP>(X, ldx, in, Wp + p * pstride, pstride, p * kPanel, bias, add, ldadd, Y, ldy, elu);
+  for (; p < np; ++p)
+    Tile<R, 1>(X, ldx, in, Wp + p * pstride, pstride, p * kPanel, bias, add, ldadd, Y, ldy, elu);
+}
+
+// Panels per tile so that a tile keeps about 8-12 accumulators in flight.
+constexpr int Np(int acc_per_row) { return acc_per_row / kVpp > 0 ? acc_per_row / kVpp : 1; }
+
+
+void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
+           const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
+  const int np = outp / kPanel;
+  const size_t pstride = static_cast<size_t>(in) * kPanel;
+  int r = 0;
+  constexpr int kBigNp = Np(2);  // 6 rows x 2 vectors (AVX2) or 6 x 2 panels (AVX-512)
+  if (rows >= 6) {
+    // Panel-outer so a panel (in x 16 floats) stays in L1 across row blocks.
+    int p = 0;
+    for (; p + kBigNp <= np; p += kBigNp)
+      for (int rr = 0; rr + 6 <= rows; rr += 6)
+        Tile<6, kBigNp>(X + rr * ldx, ldx, in, Wp + p * pstride, pstride, p * kPanel, bias,
+                        add ? add + rr * ldadd : nullptr, ldadd, Y + rr * ldy, ldy, elu);
+    for (; p < np; ++p)
+      for (int rr = 0; rr + 6 <= rows; rr += 6)
+        Tile<6, 1>(X + rr * ldx, ldx, in, Wp + p * pstride, pstride, p * kPanel, bias,
+                   add ? add + rr * ldadd : nullptr, ldadd, Y + rr * ldy, ldy, elu);
+    r = rows / 6 * 6;
+  }
+  const int rem = rows - r;
+  if (rem == 0) return;
+  X += r * ldx;
+  Y += r * ldy;
+  const float* a = add ? add + r * ldadd : nullptr;
+  switch (rem) {
+    case 1: RowBlock<1, Np(8)>(X, ldx, in, Wp, np, bias, a, ldadd, Y, ldy, elu); break;
+    case 2: RowBlock<2, Np(4)>(X, ldx, in, Wp, np, bias, a, ldadd, Y, ldy, elu); break;
+    case 3: RowBlock<3, Np(4)>(X, ldx, in, Wp, np, bias, a, ldadd, Y, ldy, elu); break;
+    case 4: RowBlock<4, Np(2)>(X, ldx, in, Wp, np, bias, a, ldadd, Y, ldy, elu); break;
+    default: RowBlock<5, Np(2)>(X, ldx, in, Wp, np, bias, a, ldadd, Y, ldy, elu); break;
+  }
+}
+
+void EluInPlace(float* x, int n) {
+  int i = 0;
+  for (; i + kVW <= n; i += kVW) StoreU(x + i, Elu(LoadU(x + i)));
+  for (; i < n; ++i) {
+    float buf[kVW] = {};
+    buf[0] = x[i];
+    x[i] = Elu(LoadU(buf))[0];
+  }
+}
+
+
+class Net final : public TrainNet {
+ public:
+  explicit Net(const NetShape& shape) : net_(shape) {}
+  float Loss(const float* params, const TrainBatch& b, float* grad, int mean_over) override {
+    BatchView<float> v;
+    v.n = b.n;
+    v.z = b.z;
+    v.x = b.x;
+    v.s = b.s;
+    v.target = b.target;
+    return net_.Loss(params, v, grad, mean_over);
+  }
+
+ private:
+  Network<float> net_;
+};
+
+TrainNet* NewTrainNet(const NetShape& shape) { return new Net(shape); }
+
+// The shapes of models/bench.cc (see KernelSet::new_products), random contents.
+class ProductSet final : public Products {
+ public:
+  ProductSet(const NetShape& L, int K, int n, bool training) : K_(K), training_(training) {
+    const int H = L.hidden;
+    if (training) {
+      for (int s = 0; s < L.hist_len; ++s) {
+        Add(3 * H, L.step_dim, n);
+        Add(3 * H, H, n);
+      }
+      for (int l = 0; l < L.layers; ++l) Add(L.mlp_out(l), L.mlp_in(l), n);
+      return;
+    }
+    for (int s = 0; s < L.hist_len; ++s) {
+      Add(3 * H, L.step_dim, n);
+      Add(3 * H, H, n);
+    }
+    Add(L.width, L.hidden + L.profile_embed + L.gait_embed + L.command_dim, n);
+    begin_ = static_cast<int>(w_.size());
+    if (L.diffusion) Add(L.width, L.action_dim, n);
+    for (int l = 1; l < L.layers; ++l) Add(L.mlp_out(l), L.mlp_in(l), n);
+  }
+  void Run() override {
+    if (training_) {
+      for (size_t i = 0; i < w_.size(); ++i) {
+        y_[i].noalias() = w_[i] * x_[i];
+        dw_[i].noalias() = y_[i] * x_[i].transpose();
+        dx_[i].noalias() = w_[i].transpose() * y_[i];
+      }
+      return;
+    }
+    for (int i = 0; i < begin_; ++i) y_[i].noalias() = w_[i] * x_[i];
+    for (int k = 0; k < K_; ++k)
+      for (size_t i = begin_; i < w_.size(); ++i) y_[i].noalias() = w_[i] * x_[i];
+  }
+
+ private:
+  using M = Mat<float>;
+  void Add(int out, int in, int n) {
+    w_.push_back(M::Random(out, in));
+    x_.push_back(M::Random(in, n));
+    y_.push_back(M::Random(out, n));
+    if (training_) {
+      dw_.push_back(M::Zero(out, in));
+      dx_.push_back(M::Zero(in, n));
+    }
+  }
+  int K_;
+  bool training_;
+  int begin_ = 0;
+  std::vector<M> w_, x_, y_, dw_, dx_;
+};
+
+Products* NewProducts(const NetShape& shape, int K, int n, bool training) {
+  return new ProductSet(shape, K, n, training);
+}
+const char* EigenSimd() { return Eigen::SimdInstructionSetsInUse(); }
+
+constexpr const char* IsaFlags() {
+#if defined(__AVX512F__)
+  return "avx512f+vl+bw+dq+fma";
+#elif defined(__AVX2__) && defined(__FMA__)
+  return "avx2+fma";
+#elif defined(__AVX__)
+  return "avx";
+#elif defined(__SSE2__)
+  return "sse2";
+#else
+  return "portable";
+#endif
+}
+
+}  // namespace
+
+const KernelSet& Set() {
+  static const KernelSet s{MORPHD_STR(MORPHD_ISA_NS), IsaFlags(), kVW, &Dense,
+                           &EluInPlace, &NewTrainNet, &NewProducts, &EigenSimd};
+  return s;
+}
+
+}  // namespace morphd::models::kernels::MORPHD_ISA_NS
