@@ -47,3 +47,18 @@ morphd_library(models_cli
   DEPS morphd::trainer morphd::dataset
 )
 set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::models_cli)
+
+# The libtorch peer benchmark (models/torch_peer.cc): optional, OFF by default, and only
+# where Debian's libtorch-dev is installed (it is not in morphd.sh's packages; CI never
+# builds it). `cmake -DMORPHD_TORCH_PEER=ON` then `build/bin/morphd_torch_peer --json out.json`.
+option(MORPHD_TORCH_PEER "Build the libtorch peer benchmark (needs libtorch-dev)" OFF)
+if(MORPHD_TORCH_PEER)
+  find_package(Torch QUIET)
+  if(Torch_FOUND)
+    add_executable(morphd_torch_peer torch_peer.cc)
+    target_link_libraries(morphd_torch_peer PRIVATE morphd::trainer ${TORCH_LIBRARIES})
+  else()
+    message(WARNING "MORPHD_TORCH_PEER=ON but libtorch (TorchConfig.cmake) was not found: "
+                    "apt-get install libtorch-dev; the peer benchmark is not built")
+  endif()
+endif()
