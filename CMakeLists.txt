@@ -35,6 +35,8 @@ find_package(spdlog REQUIRED)
 find_package(Simbody 3.7 REQUIRED CONFIG)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(sodium REQUIRED IMPORTED_TARGET libsodium)
+# TLS 1.3 on the control plane (libssl-dev).
+find_package(OpenSSL 3.0 REQUIRED)
 # Standalone Asio (libasio-dev) is header only.
 find_path(MORPHD_ASIO_INCLUDE_DIR asio.hpp REQUIRED)
 add_library(morphd_asio INTERFACE)

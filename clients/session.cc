@@ -19,6 +19,7 @@
 
 #include "proto/logging.h"
 #include "proto/textproto.h"
+#include "proto/tls.h"
 
 namespace morphd::clients {
 namespace {
@@ -79,23 +80,42 @@ bool SendAll(int fd, const std::string& bytes, double timeout_s) {
   return true;
 }
 
-bool SendControl(int fd, const proto::ControlMessage& m, double timeout_s) {
-  std::string out;
-  wire::AppendFrame(m, &out);
-  return SendAll(fd, out, timeout_s);
-}
+// The control connection: plaintext on the socket, or TLS over it.
+struct ControlStream {
+  int fd = -1;
+  std::unique_ptr<tls::ClientChannel> tls;
 
-// Reads what is available (waiting up to timeout_s); false when the peer closed or failed.
-bool Pump(int fd, wire::FrameReader* reader, double timeout_s) {
-  pollfd p{fd, POLLIN, 0};
-  const int r = ::poll(&p, 1, std::max(0, static_cast<int>(timeout_s * 1000)));
-  if (r <= 0) return r == 0 || errno == EINTR;
-  char buf[4096];
-  const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
-  if (n == 0) return false;
-  if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR;
-  reader->Append(std::string_view(buf, static_cast<size_t>(n)));
-  return true;
+  bool Send(const proto::ControlMessage& m, double timeout_s) {
+    std::string out;
+    wire::AppendFrame(m, &out);
+    return tls ? tls->Write(out, timeout_s) : SendAll(fd, out, timeout_s);
+  }
+  // Reads what is available (waiting up to timeout_s); false when the peer closed or failed.
+  bool Pump(wire::FrameReader* reader, double timeout_s) {
+    char buf[4096];
+    if (tls) {
+      const long n = tls->Read(buf, sizeof buf, std::max(0.0, timeout_s));
+      if (n > 0) reader->Append(std::string_view(buf, static_cast<size_t>(n)));
+      return n >= 0;
+    }
+    pollfd p{fd, POLLIN, 0};
+    const int r = ::poll(&p, 1, std::max(0, static_cast<int>(timeout_s * 1000)));
+    if (r <= 0) return r == 0 || errno == EINTR;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n == 0) return false;
+    if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR;
+    reader->Append(std::string_view(buf, static_cast<size_t>(n)));
+    return true;
+  }
+  // Why the connection failed, for the log ("" if it simply closed).
+  std::string error() const { return tls ? tls->error() : std::string(); }
+};
+
+bool IsLoopbackHost(const std::string& host) {
+  if (host == "localhost") return true;
+  in_addr a{};
+  if (::inet_pton(AF_INET, host.c_str(), &a) == 1) return (ntohl(a.s_addr) >> 24) == 127;
+  return host == "::1";
 }
 
 bool Retryable(proto::RefusalCode c) {
@@ -117,6 +137,17 @@ ClientSession::ClientSession(const proto::SessionConfig& config,
   if (!(config.failover_after_s() > 0)) throw ConfigError("session.failover_after_s must be > 0");
   if (!(config.connect_timeout_s() > 0)) throw ConfigError("session.connect_timeout_s must be > 0");
   if (!(config.heartbeat_s() > 0)) throw ConfigError("session.heartbeat_s must be > 0");
+  tls_ = tls::Configured(config.tls());
+  if (tls_) {
+    tls::Context::Client(config.tls());  // the files are readable and match (ConfigError if not)
+  } else if (!config.insecure_no_tls()) {
+    for (const auto& s : config.server())
+      if (!IsLoopbackHost(s.host()))
+        throw ConfigError("session.server " + s.host() +
+                          " is not on this machine and session.tls is not configured: give "
+                          "session.tls.ca_file, cert_file and key_file (deploy/README.md, "
+                          "\"Certificates\"), or session.insecure_no_tls for development");
+  }
   hello_.set_protocol_version(wire::kProtocolVersion);
   hello_.set_client_name("morphd-robot " + robot.name());
   *hello_.mutable_profile() = robot.profile();
@@ -129,6 +160,9 @@ ClientSession::~ClientSession() { Stop(); }
 
 void ClientSession::Start() {
   if (running_) return;
+  if (!tls_ && config_.insecure_no_tls())
+    log::Get("session")->warn("INSECURE: session.insecure_no_tls: the control plane is plaintext and "
+                              "the server unauthenticated; development only");
   udp_.Open("0.0.0.0", 0);
   running_ = true;
   thread_ = std::thread([this] { ControlLoop(); });
@@ -198,10 +232,30 @@ bool ClientSession::RunSession(int index) {
     if (k <= 3 || k % 50 == 0) logger->warn("no session with {}: cannot connect (failure #{}): {}", where, k, err);
     return false;
   }
-  auto close_fd = [fd] { ::close(fd); };
+  ControlStream cs;
+  cs.fd = fd;
+  auto close_fd = [&cs, fd] {
+    if (cs.tls) cs.tls->Shutdown();
+    ::close(fd);
+  };
+  if (tls_) {
+    // The files are read again for every connection: rotated certificates are used at once.
+    std::string err;
+    try {
+      cs.tls = std::make_unique<tls::ClientChannel>(tls::Context::Client(config_.tls()));
+      if (!cs.tls->Handshake(fd, ep.host(), config_.connect_timeout_s(), &err)) throw ConfigError(err);
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(mu_);
+      const uint64_t k = ++counters_.connect_failures;
+      if (k <= 3 || k % 50 == 0)
+        logger->error("no session with {}: TLS (failure #{}): {}", where, k, e.what());
+      close_fd();
+      return false;
+    }
+  }
   proto::ControlMessage hello;
   *hello.mutable_hello() = hello_;
-  if (!SendControl(fd, hello, config_.connect_timeout_s())) {
+  if (!cs.Send(hello, config_.connect_timeout_s())) {
     logger->warn("no session with {}: sending the hello failed", where);
     close_fd();
     return false;
@@ -213,8 +267,16 @@ bool ClientSession::RunSession(int index) {
   bool got = false;
   while (!got) {
     const double left = hello_end - MonotonicSeconds();
-    if (left <= 0 || !Pump(fd, &reader, left)) {
-      logger->warn("no session with {}: no reply within {:.2f} s", where, config_.connect_timeout_s());
+    if (left <= 0 || !cs.Pump(&reader, left)) {
+      const std::string err = cs.error();
+      std::lock_guard<std::mutex> lock(mu_);
+      const uint64_t k = ++counters_.connect_failures;
+      if (err.empty())
+        logger->warn("no session with {}: no reply within {:.2f} s", where, config_.connect_timeout_s());
+      else if (k <= 3 || k % 50 == 0)
+        logger->error("no session with {}: TLS: the server ended the connection before answering, "
+                      "e.g. refusing this robot's certificate (failure #{}): {}",
+                      where, k, err);
       close_fd();
       return false;
     }
@@ -274,13 +336,13 @@ bool ClientSession::RunSession(int index) {
     if (MonotonicSeconds() >= next_beat) {
       proto::ControlMessage hb;
       hb.mutable_heartbeat()->set_client_time_us(NowUs());
-      if (!SendControl(fd, hb, 0.1)) {
+      if (!cs.Send(hb, 0.1)) {
         why = "heartbeat send failed";
         break;
       }
       next_beat = MonotonicSeconds() + heartbeat;
     }
-    if (!Pump(fd, &reader, 0.01)) {
+    if (!cs.Pump(&reader, 0.01)) {
       why = "server closed the connection";
       break;
     }
@@ -313,7 +375,7 @@ bool ClientSession::RunSession(int index) {
   if (!running_) {
     proto::ControlMessage bye;
     bye.mutable_goodbye()->set_reason("robot daemon stopping");
-    SendControl(fd, bye, 0.05);
+    cs.Send(bye, 0.05);
   }
   active_ = false;
   {

@@ -1,6 +1,9 @@
 // The client session with the policy server (proto/wire.proto, proto/README.md "Wire
 // protocol"): a control thread keeps a TCP session with the first reachable server of the
-// list (Hello -> SessionInfo, heartbeats, notices), reconnects with doubling back-off, and
+// list (Hello -> SessionInfo, heartbeats, notices; inside TLS 1.3 when SessionConfig.tls is
+// set, the server authenticated by the fleet CA and its host name, the certificate files read
+// again on every connection; without TLS only a loopback server is allowed unless
+// insecure_no_tls), reconnects with doubling back-off, and
 // fails over to the next server when the current one refuses, closes, or stops answering for
 // SessionConfig.failover_after_s of observations; each new session starts its sequence numbers afresh. The
 // data plane (one UDP datagram each way per tick, HMAC as the server does) is driven by the
@@ -98,6 +101,7 @@ class ClientSession {
   bool RunSession(int index);
 
   proto::SessionConfig config_;
+  bool tls_ = false;  // config_.tls is configured
   proto::Hello hello_;
   std::thread thread_;
   std::atomic<bool> running_{false};

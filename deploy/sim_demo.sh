@@ -24,7 +24,7 @@ serve() {
     nice "$BIN/morphd-fake-server" --tcp_port 7800 --udp_port 7801 >>"$OUT/server.log" 2>&1 &
   else
     # shellcheck disable=SC2086
-    nice "$BIN/morphd" serve --tcp_port=7800 --udp_port=7801 --metrics_port=7802 $SERVE_ARGS \
+    nice "$BIN/morphd" serve --bind_address=127.0.0.1 --tcp_port=7800 --udp_port=7801 --metrics_port=7802 $SERVE_ARGS \
       >>"$OUT/server.log" 2>&1 &
   fi
   SERVER=$!

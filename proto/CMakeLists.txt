@@ -17,5 +17,8 @@ protobuf_generate(TARGET morphd_proto LANGUAGE cpp
 # Generated code is not ours to warn about.
 set_source_files_properties(${MORPHD_PROTO_SOURCES} PROPERTIES COMPILE_OPTIONS "-w")
 
+# TLS 1.3 for the control plane: fleet certificates, contexts, the robot-side channel (tls.h).
+morphd_library(tls THIN SOURCES tls.cc DEPS morphd::proto OpenSSL::SSL OpenSSL::Crypto)
+
 # The expert dataset file format (dataset_file.h): written by `morphd collect`, read by the trainer.
 morphd_library(dataset SOURCES dataset_file.cc DEPS morphd::proto)

@@ -11,6 +11,7 @@
 
 #include "proto/logging.h"
 #include "proto/textproto.h"
+#include "proto/tls.h"
 #include "server/server.h"
 
 namespace morphd::server {
@@ -67,7 +68,10 @@ int RunServe(const std::vector<std::string>& argv) {
         "                    [--field=value ...]\n"
         "  Serves the policy to robots: control plane on TCP, data plane on UDP, Prometheus\n"
         "  metrics over HTTP (proto/README.md describes the protocol). SIGHUP reloads the model\n"
-        "  file without dropping sessions; SIGINT / SIGTERM shut down gracefully.\n"
+        "  file without dropping sessions, and the TLS files (certificate, key, CA, CRL) and the\n"
+        "  allow list, ending sessions no longer allowed; SIGINT / SIGTERM shut down gracefully.\n"
+        "  Beyond loopback it needs --tls.ca_file/cert_file/key_file and --allow_list\n"
+        "  (`morphd certs`, deploy/README.md), or --insecure_no_tls for development.\n"
         "  --port_file writes {\"tcp\":..,\"udp\":..,\"metrics\":..} once listening.\n"
         "  --check validates the config and the model, prints the effective config, exits.\n"
         "  Example config: server/configs/default.txtpb.\n\n"
@@ -138,6 +142,12 @@ int RunServe(const std::vector<std::string>& argv) {
     int sig = 0;
     if (sigwait(&signals, &sig) != 0) continue;
     if (sig == SIGHUP) {
+      try {
+        server->ReloadTls();
+      } catch (const std::exception& e) {
+        logger->error("SIGHUP: TLS reload failed, the old certificates and allow list stay: {}",
+                      e.what());
+      }
       if (model_path.empty()) {
         logger->warn("SIGHUP: no model file to reload (serving an untrained random policy)");
         continue;
@@ -155,6 +165,98 @@ int RunServe(const std::vector<std::string>& argv) {
     break;
   }
   server->Shutdown();
+  return 0;
+}
+
+// `morphd certs`: a development fleet CA and its certificates, with the library the tests use.
+int RunCerts(const std::vector<std::string>& argv) {
+  const char* usage =
+      "usage: morphd certs ca     --dir D [--name \"morphd fleet CA\"] [--days 3650]\n"
+      "       morphd certs issue  --dir D --name CN --role server|robot [--san ip,dns,...]\n"
+      "                           [--days 365]\n"
+      "       morphd certs revoke --dir D --cert FILE [--days 30]\n"
+      "  ca: D/ca.pem (the fleet CA, give it to every server and robot), D/ca.key (keep it\n"
+      "      offline), an empty revocation list D/crl.pem.\n"
+      "  issue: D/CN.pem and D/CN.key (0600) signed by the CA; a server certificate names the\n"
+      "      addresses robots connect to (--san), a robot's CN is its identity on the allow list.\n"
+      "  revoke: adds FILE to D/revoked.pem and rewrites D/crl.pem; then copy it to the\n"
+      "      servers' tls.crl_file and send them SIGHUP.\n"
+      "  Development CA only: for a fleet, keep the CA key on an offline machine.\n";
+  if (argv.empty() || cli::WantsHelp(argv)) {
+    std::printf("%s", usage);
+    return argv.empty() ? 2 : 0;
+  }
+  std::vector<std::string> args(argv.begin() + 1, argv.end());
+  const std::string what = argv[0];
+  try {
+    const std::string dir = TakeFlag(&args, "dir");
+    const std::string name = TakeFlag(&args, "name");
+    const std::string role = TakeFlag(&args, "role");
+    const std::string san = TakeFlag(&args, "san");
+    const std::string cert = TakeFlag(&args, "cert");
+    const std::string days_s = TakeFlag(&args, "days");
+    if (!args.empty()) throw ConfigError("unexpected argument '" + args.front() + "'");
+    if (dir.empty()) throw ConfigError("--dir is needed");
+    fs::create_directories(dir);
+    const auto in = [&](const std::string& f) { return (fs::path(dir) / f).string(); };
+    const auto ca = [&] {
+      return tls::KeyPair{tls::ReadFile(in("ca.key"), "CA key"), tls::ReadFile(in("ca.pem"), "CA certificate")};
+    };
+    int days = 0;
+    if (!days_s.empty()) {
+      days = std::atoi(days_s.c_str());
+      if (days < 1 || days > 36500) throw ConfigError("--days must be in [1, 36500], got '" + days_s + "'");
+    }
+    if (what == "ca") {
+      if (fs::exists(in("ca.key"))) throw ConfigError(in("ca.key") + " exists already: not overwritten");
+      const auto k = tls::MakeCa(name.empty() ? "morphd fleet CA" : name, days ? days : 3650);
+      tls::WriteFile(in("ca.key"), k.key_pem, true);
+      tls::WriteFile(in("ca.pem"), k.cert_pem, false);
+      tls::WriteFile(in("revoked.pem"), "", false);
+      tls::WriteFile(in("crl.pem"), tls::MakeCrl(k, {}), false);
+      std::printf("wrote %s, %s (keep it secret), %s\n", in("ca.pem").c_str(), in("ca.key").c_str(),
+                  in("crl.pem").c_str());
+    } else if (what == "issue") {
+      if (name.empty() || name.find('/') != std::string::npos)
+        throw ConfigError("--name must be set and be a plain name (it becomes the file name)");
+      if (role != "server" && role != "robot") throw ConfigError("--role must be server or robot");
+      tls::IssueOptions o{name, role == "server" ? tls::Role::kServer : tls::Role::kRobot,
+                          cli::SplitList(san), days ? days : 365};
+      if (o.role == tls::Role::kServer && o.names.empty())
+        throw ConfigError("a server certificate needs --san (the addresses or names robots connect to)");
+      const auto k = tls::Issue(ca(), o);
+      tls::WriteFile(in(name + ".key"), k.key_pem, true);
+      tls::WriteFile(in(name + ".pem"), k.cert_pem, false);
+      std::printf("wrote %s and %s (%s '%s', serial %s)\n", in(name + ".pem").c_str(),
+                  in(name + ".key").c_str(), role.c_str(), name.c_str(), tls::SerialHex(k.cert_pem).c_str());
+    } else if (what == "revoke") {
+      if (cert.empty()) throw ConfigError("--cert FILE is needed");
+      const std::string pem = tls::ReadFile(cert, "--cert");
+      std::string all = fs::exists(in("revoked.pem")) ? tls::ReadFile(in("revoked.pem"), "revoked list") : "";
+      all += pem;
+      std::vector<std::string> list;
+      for (size_t i = 0; (i = all.find("-----BEGIN CERTIFICATE-----", i)) != std::string::npos;) {
+        const std::string end = "-----END CERTIFICATE-----";
+        const size_t j = all.find(end, i);
+        if (j == std::string::npos) break;
+        list.push_back(all.substr(i, j + end.size() - i) + "\n");
+        i = j;
+      }
+      const auto k = ca();
+      const std::string crl = tls::MakeCrl(k, list, days ? days : 30);
+      tls::WriteFile(in("revoked.pem"), all, false);
+      tls::WriteFile(in("crl.pem"), crl, false);
+      std::printf("revoked '%s' (serial %s): %s lists %zu certificates; copy it to the servers' "
+                  "tls.crl_file and send them SIGHUP\n",
+                  tls::CommonName(pem).c_str(), tls::SerialHex(pem).c_str(), in("crl.pem").c_str(),
+                  list.size());
+    } else {
+      throw ConfigError("unknown certs command '" + what + "' (ca, issue, revoke)");
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd certs: %s\n", e.what());
+    return 1;
+  }
   return 0;
 }
 
@@ -179,7 +281,9 @@ std::shared_ptr<const models::Policy> LoadServePolicy(const proto::ServeConfig& 
 
 std::vector<cli::Verb> ServerVerbs() {
   return {{"serve", "serve the policy to robots (TCP control, UDP data, Prometheus metrics)",
-           RunServe}};
+           RunServe},
+          {"certs", "make a development fleet CA, issue server and robot certificates, revoke them",
+           RunCerts}};
 }
 
 }  // namespace morphd::server

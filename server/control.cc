@@ -1,5 +1,8 @@
 #include "server/control.h"
 
+#include <openssl/ssl.h>
+#include <openssl/x509.h>
+
 #include <asio/post.hpp>
 #include <asio/write.hpp>
 #include <sodium.h>
@@ -39,20 +42,26 @@ const char* RefusalName(proto::RefusalCode c) {
 }  // namespace
 
 ControlConnection::ControlConnection(asio::ip::tcp::socket socket, ServerCore* core,
-                                     uint64_t number, std::string address)
-    : socket_(std::move(socket)),
-      timer_(socket_.get_executor()),
+                                     uint64_t number, std::string address,
+                                     std::shared_ptr<const ServerTls> tls)
+    : tls_(std::move(tls)),
+      stream_(std::move(socket), tls_ ? *tls_->asio : *core->plain_context),
+      timer_(stream_.get_executor()),
       core_(core),
       number_(number),
       address_(std::move(address)) {
+  auto& s = stream_.next_layer();
   std::error_code ec;
-  const auto ep = socket_.remote_endpoint(ec);
+  const auto ep = s.remote_endpoint(ec);
   peer_ = ec ? std::string("?") : ep.address().to_string() + ":" + std::to_string(ep.port());
-  socket_.set_option(asio::ip::tcp::no_delay(true), ec);
-  socket_.set_option(asio::socket_base::keep_alive(true), ec);
+  s.set_option(asio::ip::tcp::no_delay(true), ec);
+  s.set_option(asio::socket_base::keep_alive(true), ec);
 }
 
-ControlConnection::~ControlConnection() { LeavePending(); }
+ControlConnection::~ControlConnection() {
+  LeavePending();
+  if (peer_cert_) X509_free(peer_cert_);
+}
 
 void ControlConnection::LeavePending() {
   if (!pending_) return;
@@ -65,20 +74,75 @@ void ControlConnection::Start() {
     std::lock_guard<std::mutex> lock(core_->connections_mutex);
     core_->connections[number_] = weak_from_this();
   }
-  asio::post(socket_.get_executor(), [self = shared_from_this()] {
-    self->ArmTimer(self->core_->config.hello_timeout_ms());
-    self->Read();
+  asio::post(stream_.get_executor(), [self = shared_from_this()] {
+    self->ArmTimer(self->core_->config.hello_timeout_ms());  // covers the TLS handshake too
+    if (!self->tls_) {
+      self->Read();
+      return;
+    }
+    self->stream_.async_handshake(asio::ssl::stream_base::server,
+                                  [self](const std::error_code& ec) { self->OnHandshake(ec); });
+  });
+}
+
+void ControlConnection::OnHandshake(const std::error_code& ec) {
+  if (state_ == State::kClosed) return;
+  if (ec) {
+    core_->metrics.tls_failures.fetch_add(1, std::memory_order_relaxed);
+    std::string why = ec.message();
+    const long v = SSL_get_verify_result(stream_.native_handle());
+    if (v != X509_V_OK) why = std::string("robot certificate refused: ") + X509_verify_cert_error_string(v);
+    std::string suppressed;
+    bool log_it = false;
+    {
+      std::lock_guard<std::mutex> lock(core_->tls_log_mutex);
+      const auto now = Clock::now();
+      if (core_->tls_log_window == Clock::time_point{} ||
+          now - core_->tls_log_window >= std::chrono::seconds(10)) {
+        log_it = true;
+        core_->tls_log_window = now;
+        if (core_->tls_log_suppressed)
+          suppressed = " (and " + std::to_string(core_->tls_log_suppressed) + " more in the last 10 s)";
+        core_->tls_log_suppressed = 0;
+      } else {
+        ++core_->tls_log_suppressed;
+      }
+    }
+    if (log_it) log::Get("server")->warn("TLS handshake with {} failed: {}{}", peer_, why, suppressed);
+    CloseNow("TLS handshake failed: " + why);
+    return;
+  }
+  peer_cert_ = SSL_get1_peer_certificate(stream_.native_handle());
+  identity_ = tls::CommonName(peer_cert_);
+  Read();
+}
+
+void ControlConnection::Recheck(std::shared_ptr<const ServerTls> now) {
+  asio::post(stream_.get_executor(), [self = shared_from_this(), now] {
+    if (self->state_ != State::kSession || !self->tls_ || !now) return;
+    std::string why;
+    if (now->context->Revoked(self->peer_cert_))
+      why = "certificate of '" + self->identity_ + "' revoked";
+    else
+      why = now->Check(self->identity_, self->session_->robot_name, self->session_->profile);
+    if (why.empty()) return;
+    log::Get("server")->info("{} session ended after reload: {}", log::SessionTag(self->session_->id), why);
+    proto::ControlMessage bye;
+    bye.mutable_goodbye()->set_reason(why);
+    self->Queue(bye);
+    self->state_ = State::kClosing;
+    self->ArmTimer(1000);
   });
 }
 
 void ControlConnection::Send(const proto::ControlMessage& m) {
-  asio::post(socket_.get_executor(), [self = shared_from_this(), m] {
+  asio::post(stream_.get_executor(), [self = shared_from_this(), m] {
     if (self->state_ == State::kSession) self->Queue(m);
   });
 }
 
 void ControlConnection::SendAndClose(const proto::ControlMessage& m, proto::RefusalCode refusal) {
-  asio::post(socket_.get_executor(), [self = shared_from_this(), m, refusal] {
+  asio::post(stream_.get_executor(), [self = shared_from_this(), m, refusal] {
     if (self->state_ == State::kClosed || self->state_ == State::kClosing) return;
     if (self->state_ == State::kAwaitHello) {
       self->Refuse(refusal, m.has_goodbye() ? m.goodbye().reason() : "closing");
@@ -91,10 +155,13 @@ void ControlConnection::SendAndClose(const proto::ControlMessage& m, proto::Refu
 }
 
 void ControlConnection::Read() {
-  socket_.async_read_some(asio::buffer(read_buf_),
-                          [self = shared_from_this()](const std::error_code& ec, size_t n) {
-                            self->OnRead(ec, n);
-                          });
+  auto done = [self = shared_from_this()](const std::error_code& ec, size_t n) {
+    self->OnRead(ec, n);
+  };
+  if (tls_)
+    stream_.async_read_some(asio::buffer(read_buf_), std::move(done));
+  else
+    stream_.next_layer().async_read_some(asio::buffer(read_buf_), std::move(done));
 }
 
 void ControlConnection::OnRead(const std::error_code& ec, size_t n) {
@@ -177,9 +244,15 @@ void ControlConnection::OnHello(const proto::Hello& h) {
                std::to_string(wire::kProtocolVersion) + ")");
     return;
   }
-  if (!SameCredential(h.credential(), cfg.credential())) {
+  if (!cfg.credential().empty() && !SameCredential(h.credential(), cfg.credential())) {
     Refuse(proto::REFUSAL_BAD_CREDENTIAL, "credential refused");
     return;
+  }
+  if (tls_) {
+    if (auto why = tls_->Check(identity_, h.robot_name(), h.profile()); !why.empty()) {
+      Refuse(proto::REFUSAL_BAD_CREDENTIAL, why);
+      return;
+    }
   }
   if (core_->draining.load()) {
     Refuse(proto::REFUSAL_SHUTTING_DOWN, "server is shutting down");
@@ -247,8 +320,10 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   info->set_server_time_us(NowUs());
   Queue(out);
   ArmTimer(cfg.session_timeout_ms());
-  log::Get("server")->info("{} session opened ({} '{}', {}, deadline {} ms)", log::SessionTag(s->id),
-                           s->robot_name.empty() ? "robot" : s->robot_name, s->client_name, peer_,
+  log::Get("server")->info("{} session opened ({} '{}', {}, {}, deadline {} ms)",
+                           log::SessionTag(s->id), s->robot_name.empty() ? "robot" : s->robot_name,
+                           s->client_name, peer_,
+                           tls_ ? "TLS identity '" + identity_ + "'" : std::string("plaintext"),
                            s->deadline_ms);
 }
 
@@ -278,8 +353,7 @@ void ControlConnection::Queue(const proto::ControlMessage& m) {
 
 void ControlConnection::Write() {
   writing_ = true;
-  asio::async_write(socket_, asio::buffer(out_.front()),
-                    [self = shared_from_this()](const std::error_code& ec, size_t) {
+  auto done = [self = shared_from_this()](const std::error_code& ec, size_t) {
                       self->writing_ = false;
                       if (self->state_ == State::kClosed) return;
                       if (ec) {
@@ -292,7 +366,11 @@ void ControlConnection::Write() {
                       } else if (self->state_ == State::kClosing) {
                         self->CloseNow("closed after final frame");
                       }
-                    });
+  };
+  if (tls_)
+    asio::async_write(stream_, asio::buffer(out_.front()), std::move(done));
+  else
+    asio::async_write(stream_.next_layer(), asio::buffer(out_.front()), std::move(done));
 }
 
 void ControlConnection::ArmTimer(int ms) {
@@ -333,8 +411,8 @@ void ControlConnection::CloseNow(const std::string& why) {
     log::Get("server")->info("{} session closed: {}", log::SessionTag(session_->id), why);
   }
   std::error_code ec;
-  socket_.shutdown(asio::ip::tcp::socket::shutdown_both, ec);
-  socket_.close(ec);
+  stream_.next_layer().shutdown(asio::ip::tcp::socket::shutdown_both, ec);
+  stream_.next_layer().close(ec);
   timer_.cancel();
   std::lock_guard<std::mutex> lock(core_->connections_mutex);
   core_->connections.erase(number_);

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <asio/ip/tcp.hpp>
+#include <asio/ssl/stream.hpp>
 #include <asio/steady_timer.hpp>
 #include <array>
 #include <deque>
@@ -27,8 +28,9 @@ namespace morphd::server {
 class ControlConnection : public std::enable_shared_from_this<ControlConnection> {
  public:
   // `address`: the peer's IP, whose pending place the caller took (ServerCore::AddPending).
+  // `tls`: the material to handshake with, null for plaintext.
   ControlConnection(asio::ip::tcp::socket socket, ServerCore* core, uint64_t number,
-                    std::string address);
+                    std::string address, std::shared_ptr<const ServerTls> tls);
   ~ControlConnection();
   void Start();
   // Thread-safe; dropped unless the connection has an open session (notices, acks).
@@ -36,9 +38,13 @@ class ControlConnection : public std::enable_shared_from_this<ControlConnection>
   // Thread-safe: flushes, then closes. A connection without a session gets `refusal` instead
   // (the first frame a robot reads is always SessionInfo or Refusal).
   void SendAndClose(const proto::ControlMessage& m, proto::RefusalCode refusal);
+  // Thread-safe: after a reload, ends the session if its certificate is now revoked or its
+  // identity no longer allowed (Goodbye saying which).
+  void Recheck(std::shared_ptr<const ServerTls> now);
 
  private:
   enum class State { kAwaitHello, kSession, kClosing, kClosed };
+  void OnHandshake(const std::error_code& ec);
   void Read();
   void OnRead(const std::error_code& ec, size_t n);
   void OnFrame(const std::string& frame);
@@ -50,7 +56,8 @@ class ControlConnection : public std::enable_shared_from_this<ControlConnection>
   void CloseNow(const std::string& why);
   void LeavePending();
 
-  asio::ip::tcp::socket socket_;
+  std::shared_ptr<const ServerTls> tls_;  // null: plaintext (stream_'s TLS layer unused)
+  asio::ssl::stream<asio::ip::tcp::socket> stream_;
   asio::steady_timer timer_;
   ServerCore* core_;
   const uint64_t number_;
@@ -62,6 +69,8 @@ class ControlConnection : public std::enable_shared_from_this<ControlConnection>
   std::deque<std::string> out_;
   bool writing_ = false;
   std::shared_ptr<Session> session_;
+  std::string identity_;      // the robot certificate's common name (TLS)
+  X509* peer_cert_ = nullptr;  // owned (TLS)
 };
 
 }  // namespace morphd::server

@@ -3,6 +3,8 @@
 // the network threads. Thread-safety: each member documents its own; `state` is atomic.
 #pragma once
 
+#include <asio/ssl/context.hpp>
+
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -11,7 +13,9 @@
 #include <string>
 #include <unordered_map>
 
+#include "proto/config.pb.h"
 #include "proto/server.pb.h"
+#include "proto/tls.h"
 #include "proto/wire.pb.h"
 #include "server/metrics.h"
 #include "server/scheduler.h"
@@ -21,6 +25,20 @@ namespace morphd::server {
 
 class ControlConnection;
 
+// The control plane's TLS material: built whole from the config's files (LoadTls) and replaced
+// whole on reload; connections keep the one they were accepted with. Immutable once built.
+struct ServerTls {
+  std::shared_ptr<tls::Context> context;      // certificate, key, fleet CA, CRL
+  std::shared_ptr<asio::ssl::context> asio;   // the same SSL_CTX for asio::ssl
+  proto::AllowList allow;
+  // "" when `identity` (a robot certificate's common name) may open a session claiming
+  // `robot_name` with `profile`; else why not.
+  std::string Check(const std::string& identity, const std::string& robot_name,
+                    const proto::RobotProfile& profile) const;
+};
+// Reads tls.* and allow_list of `c`. Throws ConfigError naming the file that is wrong.
+std::shared_ptr<const ServerTls> LoadTls(const proto::ServeConfig& c);
+
 struct ServerCore {
   proto::ServeConfig config;
   Metrics metrics;
@@ -29,6 +47,19 @@ struct ServerCore {
   uint16_t udp_port = 0;  // bound data-plane port, announced in SessionInfo
   std::atomic<proto::ServerState> state{proto::SERVER_SERVING};
   std::atomic<bool> draining{false};
+
+  // TLS: null when the control plane is plaintext (loopback or insecure_no_tls). Take a copy
+  // with Tls(); Server::ReloadTls swaps it.
+  std::shared_ptr<const ServerTls> Tls();
+  void SetTls(std::shared_ptr<const ServerTls> t);
+  // The context plaintext connections' (unused) TLS layer is built on.
+  std::shared_ptr<asio::ssl::context> plain_context;
+  std::mutex tls_mutex;
+  std::shared_ptr<const ServerTls> tls;
+  // Rate limit for per-connection TLS failure lines (a flood of bad handshakes is one line per 10 s).
+  std::mutex tls_log_mutex;
+  Clock::time_point tls_log_window{};
+  uint64_t tls_log_suppressed = 0;
 
   // Connections without a session yet, by source address (the bound before Hello).
   struct Pending {

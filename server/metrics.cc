@@ -167,6 +167,9 @@ std::string Metrics::Render() const {
   counter("morphd_connections_refused_total",
           "Connections refused at once: too many awaiting a Hello (per address or in total).",
           connections_refused.load());
+  counter("morphd_tls_failures_total",
+          "TLS handshakes that failed (unknown, expired or revoked certificate, not TLS, ...).",
+          tls_failures.load());
   gauge("morphd_pending_connections", "Control connections that have not opened a session yet.",
         pending_connections.load());
   gauge("morphd_sessions", "Open sessions.", sessions.load());

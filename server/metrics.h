@@ -71,6 +71,7 @@ class Metrics {
   std::atomic<uint64_t> accept_errors{0};   // accept() failures (EMFILE, ENFILE, ...)
   std::atomic<uint64_t> connections_refused{0};  // over the bound on connections before Hello
   std::atomic<int64_t> pending_connections{0};   // connections without a session yet (gauge)
+  std::atomic<uint64_t> tls_failures{0};    // TLS handshakes that failed (bad or revoked certificate, ...)
   std::atomic<int64_t> sessions{0};         // open sessions (gauge)
   std::atomic<int64_t> in_flight{0};        // rows in the batch (gauge)
   std::atomic<int64_t> queued{0};           // requests waiting for a row (gauge)

@@ -6,8 +6,11 @@
 #include <asio/write.hpp>
 #include <sys/socket.h>
 
+#include <google/protobuf/util/message_differencer.h>
+
 #include <cerrno>
 #include <chrono>
+#include <set>
 
 #include "proto/logging.h"
 #include "proto/textproto.h"
@@ -97,7 +100,52 @@ void OpenAcceptor(tcp::acceptor& a, const tcp::endpoint& ep, const char* what) {
 
 }  // namespace
 
+// --- TLS material --------------------------------------------------------------------------
+
+std::string ServerTls::Check(const std::string& identity, const std::string& robot_name,
+                             const proto::RobotProfile& profile) const {
+  for (const auto& r : allow.robot()) {
+    if (r.identity() != identity) continue;
+    if (r.robot() != robot_name)
+      return "identity '" + identity + "' may claim robot '" + r.robot() + "', not '" + robot_name + "'";
+    if (r.has_profile() && !google::protobuf::util::MessageDifferencer::Equals(r.profile(), profile))
+      return "identity '" + identity + "' sent a profile other than the one pinned for it";
+    return "";
+  }
+  return "certificate identity '" + identity + "' is not on the allow list";
+}
+
+std::shared_ptr<const ServerTls> LoadTls(const proto::ServeConfig& c) {
+  auto t = std::make_shared<ServerTls>();
+  t->context = tls::Context::Server(c.tls());
+  SSL_CTX_up_ref(t->context->native());  // asio's context owns one reference
+  t->asio = std::make_shared<asio::ssl::context>(t->context->native());
+  if (c.allow_list().empty())
+    throw ConfigError("allow_list: with tls, a file of the robot identities allowed is needed");
+  LoadTextProtoFile(c.allow_list(), &t->allow);
+  std::set<std::string> seen;
+  for (int i = 0; i < t->allow.robot_size(); ++i) {
+    const auto& r = t->allow.robot(i);
+    const std::string where = c.allow_list() + ": robot[" + std::to_string(i) + "]";
+    if (r.identity().empty() || r.robot().empty())
+      throw ConfigError(where + ": identity and robot must both be set");
+    if (!seen.insert(r.identity()).second)
+      throw ConfigError(where + ": identity '" + r.identity() + "' is listed twice");
+  }
+  return t;
+}
+
 // --- ServerCore ----------------------------------------------------------------------------
+
+std::shared_ptr<const ServerTls> ServerCore::Tls() {
+  std::lock_guard<std::mutex> lock(tls_mutex);
+  return tls;
+}
+
+void ServerCore::SetTls(std::shared_ptr<const ServerTls> t) {
+  std::lock_guard<std::mutex> lock(tls_mutex);
+  tls = std::move(t);
+}
 
 void ServerCore::Broadcast(const proto::ControlMessage& m) {
   std::lock_guard<std::mutex> lock(connections_mutex);
@@ -167,6 +215,16 @@ Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::P
   if (!(config.min_deadline_ms() > 0 && config.min_deadline_ms() <= config.scheduler().deadline_ms()))
     throw ConfigError("min_deadline_ms must be in (0, scheduler.deadline_ms], got " +
                       std::to_string(config.min_deadline_ms()));
+  const auto addr = Address(config.bind_address());
+  core_.plain_context = std::make_shared<asio::ssl::context>(asio::ssl::context::tls_server);
+  if (tls::Configured(config.tls())) {
+    core_.SetTls(LoadTls(config));
+  } else if (!addr.is_loopback() && !config.insecure_no_tls()) {
+    throw ConfigError("bind_address " + config.bind_address() +
+                      " reaches beyond loopback but no TLS material is configured: set tls.ca_file, "
+                      "tls.cert_file, tls.key_file and allow_list (deploy/README.md, "
+                      "\"Certificates\"), bind 127.0.0.1, or pass --insecure_no_tls (development only)");
+  }
   core_.scheduler = std::make_unique<Scheduler>(config.scheduler(), std::move(policy),
                                                 &core_.metrics, this);
   core_.scheduler->SetReloadCallback([this](const std::string& identity) {
@@ -176,7 +234,6 @@ Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::P
     m.mutable_notice()->set_model_identity(identity);
     core_.Broadcast(m);
   });
-  const auto addr = Address(config.bind_address());
   OpenAcceptor(acceptor_, tcp::endpoint(addr, Port(config.tcp_port(), "tcp_port")), "tcp_port");
   tcp_port_ = acceptor_.local_endpoint().port();
   std::error_code ec;
@@ -209,10 +266,19 @@ void Server::Start() {
   WatchLoad();
   for (int i = 0; i < core_.config.net_threads(); ++i)
     threads_.emplace_back([this] { io_.run(); });
-  log::Get("server")->info("serving {} on tcp {} udp {} metrics {} ({} net threads, max batch {})",
-                           core_.scheduler->policy()->identity(), tcp_port_, core_.udp_port,
-                           metrics_port_ ? std::to_string(metrics_port_) : std::string("off"),
-                           core_.config.net_threads(), core_.scheduler->max_batch());
+  const auto tls = core_.Tls();
+  log::Get("server")->info(
+      "serving {} on tcp {} udp {} metrics {} ({} net threads, max batch {}, control plane {})",
+      core_.scheduler->policy()->identity(), tcp_port_, core_.udp_port,
+      metrics_port_ ? std::to_string(metrics_port_) : std::string("off"), core_.config.net_threads(),
+      core_.scheduler->max_batch(),
+      tls ? "TLS 1.3, " + std::to_string(tls->allow.robot_size()) + " robots allowed"
+          : std::string("PLAINTEXT"));
+  if (!tls && !acceptor_.local_endpoint().address().is_loopback())
+    log::Get("server")->warn(
+        "INSECURE: --insecure_no_tls: the control plane on {} is plaintext and unauthenticated; "
+        "session keys cross the network in the clear. Development only.",
+        core_.config.bind_address());
 }
 
 void Server::Accept() {
@@ -234,7 +300,8 @@ void Server::Admit(tcp::socket s) {
   const std::string address = ec ? std::string("?") : ep.address().to_string();
   std::string why;
   if (core_.AddPending(address, &why)) {
-    std::make_shared<ControlConnection>(std::move(s), &core_, core_.next_connection++, address)
+    std::make_shared<ControlConnection>(std::move(s), &core_, core_.next_connection++, address,
+                                        core_.Tls())
         ->Start();
     return;
   }
@@ -245,7 +312,8 @@ void Server::Admit(tcp::socket s) {
   m.mutable_refusal()->set_message(why);
   std::string frame;
   wire::AppendFrame(m, &frame);
-  (void)::send(s.native_handle(), frame.data(), frame.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+  if (!core_.Tls())  // a TLS peer could not read a plaintext frame: it just sees the close
+    (void)::send(s.native_handle(), frame.data(), frame.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
   s.shutdown(tcp::socket::shutdown_both, ec);
   s.close(ec);
   if (refused_log_.Allow(Clock::now()))
@@ -423,6 +491,24 @@ void Server::WatchLoad() {
 
 void Server::Reload(std::shared_ptr<const models::Policy> policy) {
   core_.scheduler->Reload(std::move(policy));
+}
+
+bool Server::ReloadTls() {
+  if (!core_.Tls()) return false;
+  auto next = LoadTls(core_.config);  // throws: the old material keeps serving
+  core_.SetTls(next);
+  std::vector<std::shared_ptr<ControlConnection>> open;
+  {
+    std::lock_guard<std::mutex> lock(core_.connections_mutex);
+    for (auto& [n, w] : core_.connections)
+      if (auto c = w.lock()) open.push_back(std::move(c));
+  }
+  for (auto& c : open) c->Recheck(next);
+  log::Get("server")->info("TLS material reloaded: {} robots allowed{}; {} connections rechecked",
+                           next->allow.robot_size(),
+                           core_.config.tls().crl_file().empty() ? "" : ", revocation list re-read",
+                           open.size());
+  return true;
 }
 
 void Server::Shutdown() {

@@ -40,6 +40,10 @@ class Server : public ReplySink {
   // Swaps the model between iterations; robots get NOTICE_MODEL_RELOADED once it serves.
   // Throws ConfigError if the scheduler config does not fit the new model.
   void Reload(std::shared_ptr<const models::Policy> policy);
+  // Re-reads the TLS files (certificate, key, CA, CRL) and the allow list: new connections use
+  // them, open sessions whose certificate is now revoked or not allowed are ended. False when
+  // the server is plaintext. Throws ConfigError (the old material keeps serving).
+  bool ReloadTls();
   void Shutdown();
   // Blocks until Shutdown() has finished (from another thread or a signal handler).
   void Wait();

@@ -10,6 +10,7 @@
 #include <memory>
 #include <mutex>
 #include <random>
+#include <filesystem>
 #include <sstream>
 #include <thread>
 
@@ -22,6 +23,7 @@
 #include "proto/logging.h"
 #include "proto/robot.h"
 #include "proto/textproto.h"
+#include "proto/tls.h"
 #include "server/cli.h"
 #include "server/scheduler.h"
 #include "server/server.h"
@@ -439,6 +441,53 @@ void ValidateFarmConfig(const proto::FarmConfig& in) {
   if (total < 1 || total > 512) throw ConfigError("the farm needs 1 to 512 robots, got " + std::to_string(total));
 }
 
+// --tls: a CA, the server's and every robot's certificate and the allow list, made for this run
+// in a temporary directory (removed by the destructor).
+struct FarmPki {
+  std::string dir;
+  proto::TlsConfig server;
+  std::vector<proto::TlsConfig> robots;  // in the order the robots are made
+  std::string allow_list;
+
+  explicit FarmPki(const proto::FarmConfig& c) {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "morphd-farm-pki-XXXXXX").string();
+    if (!::mkdtemp(tmpl.data())) throw std::runtime_error("farm --tls: cannot make a temporary directory");
+    dir = tmpl;
+    const auto ca = tls::MakeCa("morphd farm CA", 1);
+    const auto write = [&](const std::string& name, const std::string& s, bool secret) {
+      tls::WriteFile(dir + "/" + name, s, secret);
+      return dir + "/" + name;
+    };
+    const std::string ca_file = write("ca.pem", ca.cert_pem, false);
+    auto config = [&](const std::string& name, const tls::KeyPair& k) {
+      proto::TlsConfig t;
+      t.set_ca_file(ca_file);
+      t.set_cert_file(write(name + ".pem", k.cert_pem, false));
+      t.set_key_file(write(name + ".key", k.key_pem, true));
+      return t;
+    };
+    server = config("server", tls::Issue(ca, {"farm-server", tls::Role::kServer, {"127.0.0.1"}, 1}));
+    proto::AllowList allow;
+    std::map<std::string, int> per_kind;
+    for (const auto& g : c.group()) {
+      const proto::RobotDescription desc = LoadFarmRobot(g.robot());
+      for (int i = 0; i < g.count(); ++i) {
+        const std::string id = "farm-" + g.robot() + "-" + std::to_string(per_kind[g.robot()]++);
+        robots.push_back(config(id, tls::Issue(ca, {id, tls::Role::kRobot, {}, 1})));
+        auto* r = allow.add_robot();
+        r->set_identity(id);
+        r->set_robot(desc.name());
+        *r->mutable_profile() = desc.profile();
+      }
+    }
+    allow_list = write("allow.txtpb", ToTextProto(allow), false);
+  }
+  ~FarmPki() {
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+};
+
 FarmReport RunFarm(const proto::FarmConfig& in) {
   ValidateFarmConfig(in);
   const proto::FarmConfig c = Normalised(in);
@@ -452,7 +501,13 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
   report.deadline_ms = 1e3 * (lockstep ? c.daemon().session().answer_deadline_s()
                                        : std::min(c.daemon().session().answer_deadline_s(), 0.9 * period));
 
-  // The server.
+  // The certificates (--tls), then the server.
+  std::unique_ptr<FarmPki> pki;
+  if (c.tls()) {
+    if (!c.serve()) throw ConfigError("tls: the farm makes its certificates only for its own server (serve)");
+    pki = std::make_unique<FarmPki>(c);
+    logger->info("farm: TLS 1.3 with a CA and {} robot certificates made for this run", pki->robots.size());
+  }
   std::unique_ptr<InProcessServer> srv;
   std::string host = c.host();
   uint32_t port = c.tcp_port();
@@ -464,6 +519,10 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
     if (!sc.has_metrics_port()) sc.set_metrics_port(-1);
     if (!sc.has_max_sessions()) sc.set_max_sessions(1024);
     sc.set_credential(c.daemon().session().credential());
+    if (pki) {
+      *sc.mutable_tls() = pki->server;
+      sc.set_allow_list(pki->allow_list);
+    }
     srv = std::make_unique<InProcessServer>(sc);
     host = "127.0.0.1";
     port = srv->tcp_port();
@@ -508,6 +567,7 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
         e->set_host(host);
         e->set_tcp_port(port);
       }
+      if (pki) *dc.mutable_session()->mutable_tls() = pki->robots.at(index);
       r->daemon_config = dc;
       r->session = std::make_unique<clients::ClientSession>(dc.session(), desc);
       r->exchanges = std::make_unique<Exchanges>(c.faults(), lockstep, c.seed() * 104729ull + index);

@@ -20,7 +20,7 @@ morphd_test(clients_safety_test
   DEPS morphd::safety GTest::gtest_main)
 morphd_test(clients_session_test
   SOURCES session_test.cc
-  DEPS morphd::robot_client GTest::gtest_main)
+  DEPS morphd::robot_client morphd::server GTest::gtest_main)  # the server: TLS end to end
 morphd_test(clients_robot_daemon_test
   SOURCES robot_daemon_test.cc
   DEPS morphd::robot_client GTest::gtest_main)
@@ -29,13 +29,27 @@ morphd_test(clients_robot_daemon_test
 if(EXISTS ${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
 foreach(cfg go1 stoch5 sim-go1 sim-stoch5)
   string(REGEX REPLACE "^sim-" "" _robot ${cfg})
-  add_test(NAME clients.deploy_config_${cfg}
-    COMMAND morphd-robot --check --config ${PROJECT_SOURCE_DIR}/deploy/${cfg}.txtpb
-            --description=${PROJECT_SOURCE_DIR}/sim/robots/${_robot}.txtpb --log.file=)
+  if(cfg MATCHES "^sim-")  # loopback, plaintext
+    add_test(NAME clients.deploy_config_${cfg}
+      COMMAND morphd-robot --check --config ${PROJECT_SOURCE_DIR}/deploy/${cfg}.txtpb
+              --description=${PROJECT_SOURCE_DIR}/sim/robots/${_robot}.txtpb --log.file=)
+  else()  # real robots: TLS, with certificates made at test time
+    add_test(NAME clients.deploy_config_${cfg}
+      COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/check_deploy_config.sh $<TARGET_FILE:morphd>
+              $<TARGET_FILE:morphd-robot> ${PROJECT_SOURCE_DIR}/deploy/${cfg}.txtpb
+              ${PROJECT_SOURCE_DIR}/sim/robots/${_robot}.txtpb)
+  endif()
   set_tests_properties(clients.deploy_config_${cfg} PROPERTIES PASS_REGULAR_EXPRESSION "config ok")
 endforeach()
 add_test(NAME clients.probe_help_lists_it COMMAND morphd-robot --help)
 set_tests_properties(clients.probe_help_lists_it PROPERTIES PASS_REGULAR_EXPRESSION "--probe ")
+# Without TLS a daemon only talks to a server on this machine.
+add_test(NAME clients.daemon_refuses_plaintext_beyond_loopback
+  COMMAND morphd-robot --check --config ${PROJECT_SOURCE_DIR}/deploy/go1.txtpb
+          --description=${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb --log.file=
+          --session.tls.ca_file= --session.tls.cert_file= --session.tls.key_file=)
+set_tests_properties(clients.daemon_refuses_plaintext_beyond_loopback PROPERTIES
+  PASS_REGULAR_EXPRESSION "192.168.123.50 is not on this machine and session.tls is not configured")
 add_test(NAME clients.daemon_names_a_bad_flag COMMAND morphd-robot --check --safety.ramp_s=0
          --description=${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
 set_tests_properties(clients.daemon_names_a_bad_flag PROPERTIES

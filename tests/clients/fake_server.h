@@ -102,7 +102,7 @@ class FakeServer {
           proto::ControlMessage in, out;
           if (!in.ParseFromString(frame)) { close_it = true; break; }
           if (in.has_hello()) {
-            if (in.hello().credential() != credential_) {
+            if (!credential_.empty() && in.hello().credential() != credential_) {
               out.mutable_refusal()->set_code(proto::REFUSAL_BAD_CREDENTIAL);
               out.mutable_refusal()->set_message("credential not accepted");
               close_it = true;
@@ -195,7 +195,7 @@ class FakeServer {
   std::atomic<Mode> mode_{Mode::kAnswer};
   std::atomic<double> delay_s_{0.0};
   std::atomic<float> action_value_{0.0f};
-  std::string credential_ = "morphd-dev";
+  std::string credential_;  // "" = none asked (as the real server's default)
   uint16_t tcp_port_ = 0, udp_port_ = 0;
   int listen_fd_ = -1;
   clients::UdpSocket udp_;

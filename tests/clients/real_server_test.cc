@@ -30,7 +30,7 @@ class ServeProcess {
   explicit ServeProcess(const std::string& tag) {
     port_file_ = ::testing::TempDir() + "morphd_clients_" + tag + "_" + std::to_string(::getpid()) + ".json";
     std::remove(port_file_.c_str());
-    std::vector<std::string> args = {MORPHD_BIN, "serve", "--tcp_port=0", "--udp_port=0",
+    std::vector<std::string> args = {MORPHD_BIN, "serve", "--bind_address=127.0.0.1", "--tcp_port=0", "--udp_port=0",
                                      "--metrics_port=0", "--port_file", port_file_,
                                      "--log.level=error",
                                      // A protocol test, not a timing one: a loaded CI machine

@@ -6,8 +6,13 @@
 #include <cmath>
 #include <thread>
 
+#include "models/policy.h"
+#include "proto/textproto.h"
+#include "proto/tls.h"
+#include "server/server.h"
 #include "tests/clients/fake_server.h"
 #include "tests/clients/test_robots.h"
+#include "tests/server/test_pki.h"
 #include "tests/support/log_checked_test.h"
 
 namespace morphd::clients {
@@ -163,6 +168,116 @@ TEST_F(SessionTest, GarbageAndLateAnswersAreNotActions) {
   ASSERT_TRUE(a);
   EXPECT_TRUE(std::isnan((*a)[2]));
   s.Stop();
+}
+
+// --- TLS against the real server (in process) ---------------------------------------------------
+
+class TlsSessionTest : public SessionTest {
+ protected:
+  void StartServer(const std::string& crl = "") {
+    server_tls_ = pki_.Issue("server-1", tls::Role::kServer);
+    proto::AllowList allow;
+    for (const char* id : {"go1-01", "go1-02"}) {
+      auto* r = allow.add_robot();
+      r->set_identity(id);
+      r->set_robot(testing::Go1Description().name());
+    }
+    proto::ServeConfig c;
+    c.set_bind_address("127.0.0.1");
+    c.set_tcp_port(0);
+    c.set_udp_port(0);
+    c.set_metrics_port(-1);
+    c.mutable_scheduler()->set_deadline_ms(2000);
+    *c.mutable_tls() = server_tls_;
+    if (!crl.empty()) c.mutable_tls()->set_crl_file(crl);
+    c.set_allow_list(pki_.Write("allow.txtpb", ToTextProto(allow)));
+    proto::ModelArchitecture arch;
+    server_ = std::make_unique<server::Server>(c, models::Policy::CreateRandom(arch, 3));
+    server_->Start();
+  }
+  proto::SessionConfig TlsConfig(const proto::TlsConfig& t) {
+    proto::SessionConfig c;
+    auto* e = c.add_server();
+    e->set_host("127.0.0.1");
+    e->set_tcp_port(server_->tcp_port());
+    c.set_connect_timeout_s(1.0);
+    *c.mutable_tls() = t;
+    return c;
+  }
+  void TearDown() override {
+    if (server_) server_->Shutdown();
+    SessionTest::TearDown();
+  }
+  testing::TestPki pki_;
+  proto::TlsConfig server_tls_;
+  std::unique_ptr<server::Server> server_;
+};
+
+TEST_F(TlsSessionTest, AMutuallyAuthenticatedSessionGetsActions) {
+  StartServer();
+  ClientSession s(TlsConfig(pki_.Issue("go1-01", tls::Role::kRobot)), testing::Go1Description());
+  s.Start();
+  EXPECT_LT(TimeToAnswer(s, 3.0), 2.0);
+  EXPECT_EQ(s.counters().sessions, 1u);
+  EXPECT_EQ(server_->sessions(), 1u);
+  s.Stop();
+}
+
+TEST_F(TlsSessionTest, ARevokedRobotIsRefusedAndSaysWhy) {
+  ExpectLog(spdlog::level::err, "refusing this robot's certificate");
+  ExpectLog(spdlog::level::warn, "TLS handshake with");  // the server's side
+  auto revoked = pki_.Issue("go1-02", tls::Role::kRobot);
+  StartServer(pki_.Revoke({tls::ReadFile(revoked.cert_file(), "test")}));
+  ClientSession s(TlsConfig(revoked), testing::Go1Description());
+  s.Start();
+  EXPECT_GT(TimeToAnswer(s, 0.5), 1e8);
+  EXPECT_EQ(s.counters().sessions, 0u);
+  EXPECT_GE(s.counters().connect_failures, 1u);
+  s.Stop();
+  bool named = false;
+  for (const auto& l : Lines()) named |= l.text.find("certificate revoked") != std::string::npos;
+  EXPECT_TRUE(named) << "the robot's log names the reason";
+}
+
+TEST_F(TlsSessionTest, TheDaemonRefusesAServerItCannotAuthenticate) {
+  ExpectLog(spdlog::level::err, "server certificate refused");
+  StartServer();
+  testing::TestPki other;  // the robot trusts another CA: the real server is unknown to it
+  auto robot = pki_.Issue("go1-01", tls::Role::kRobot);
+  robot.set_ca_file(other.Path("ca.pem"));
+  ClientSession s(TlsConfig(robot), testing::Go1Description());
+  s.Start();
+  EXPECT_GT(TimeToAnswer(s, 0.5), 1e8);
+  EXPECT_EQ(s.counters().sessions, 0u);
+  s.Stop();
+  ExpectLog(spdlog::level::warn, "TLS handshake with");
+}
+
+TEST_F(SessionTest, PlaintextOnlyToALoopbackServerUnlessInsecureIsSaid) {
+  proto::SessionConfig c;
+  auto* e = c.add_server();
+  e->set_host("192.0.2.7");  // TEST-NET-1: beyond this machine
+  e->set_tcp_port(7800);
+  try {
+    ClientSession s(c, testing::Go1Description());
+    ADD_FAILURE() << "a plaintext session to another machine was configured";
+  } catch (const ConfigError& err) {
+    EXPECT_NE(std::string(err.what()).find("session.tls is not configured"), std::string::npos)
+        << err.what();
+  }
+  c.set_insecure_no_tls(true);
+  EXPECT_NO_THROW(ClientSession s(c, testing::Go1Description()));
+  c.set_insecure_no_tls(false);
+  c.mutable_tls()->set_ca_file("ca.pem");  // half a TLS config
+  EXPECT_THROW(ClientSession s(c, testing::Go1Description()), ConfigError);
+  c.mutable_tls()->set_cert_file("/nonexistent/robot.pem");
+  c.mutable_tls()->set_key_file("/nonexistent/robot.key");
+  try {
+    ClientSession s(c, testing::Go1Description());
+    ADD_FAILURE() << "missing certificate files accepted";
+  } catch (const ConfigError& err) {
+    EXPECT_NE(std::string(err.what()).find("/nonexistent/robot.pem"), std::string::npos) << err.what();
+  }
 }
 
 }  // namespace

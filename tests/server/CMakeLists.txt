@@ -7,16 +7,12 @@ morphd_test(server_test
   DEPS morphd::server GTest::gtest_main)
 
 # The real `morphd serve` binary answering a client written from proto/README.md alone (plain
-# Python with hand-encoded protobuf; no protobuf library needed).
-find_package(Python3 COMPONENTS Interpreter)
-if(Python3_Interpreter_FOUND)
-  add_test(NAME server.readme_client_python
-           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/readme_client.py $<TARGET_FILE:morphd>)
-  set_tests_properties(server.readme_client_python PROPERTIES TIMEOUT 60 LABELS e2e
-                       PASS_REGULAR_EXPRESSION "PASS")
-else()
-  message(STATUS "python3 not found: tests/server/readme_client.py will not run")
-endif()
+# Python with hand-encoded protobuf; no protobuf library needed). Always run (python3 is in
+# morphd.sh's packages); the test fails when the script exits non-zero.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME server.readme_client_python
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/readme_client.py $<TARGET_FILE:morphd>)
+set_tests_properties(server.readme_client_python PROPERTIES TIMEOUT 60 LABELS e2e)
 
 # Config files and flags of `morphd serve`: the shipped example parses; errors name the field.
 add_test(NAME server.config_example_checks
@@ -29,5 +25,10 @@ set_tests_properties(server.config_unknown_field PROPERTIES
 add_test(NAME server.config_bad_values
          COMMAND morphd serve --scheduler.sampler ddpm --scheduler.steps 10 --check)
 set_tests_properties(server.config_bad_values PROPERTIES PASS_REGULAR_EXPRESSION "scheduler.steps: ddpm takes")
+# Safe defaults: no plaintext listener beyond loopback (the default bind is 0.0.0.0).
+add_test(NAME server.refuses_open_bind_without_tls
+         COMMAND morphd serve --tcp_port 0 --udp_port 0 --metrics_port -1)
+set_tests_properties(server.refuses_open_bind_without_tls PROPERTIES
+                     PASS_REGULAR_EXPRESSION "reaches beyond loopback but no TLS material")
 add_test(NAME server.flag_unknown COMMAND morphd serve --scheduler.max_batc 3)
 set_tests_properties(server.flag_unknown PROPERTIES PASS_REGULAR_EXPRESSION "unknown flag --scheduler.max_batc")

@@ -62,13 +62,24 @@ proto::Hello MakeHello(const proto::RobotProfile& p, const std::string& credenti
   return h;
 }
 
-TestClient::TestClient(uint16_t tcp_port) {
+TestClient::TestClient(uint16_t tcp_port, std::shared_ptr<tls::Context> tls) {
   tcp_ = ::socket(AF_INET, SOCK_STREAM, 0);
   const sockaddr_in a = Loopback(tcp_port);
   if (::connect(tcp_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0)
     ADD_FAILURE() << "connect to 127.0.0.1:" << tcp_port << " failed: " << std::strerror(errno);
   int one = 1;
   ::setsockopt(tcp_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  if (tls) {
+    tls_ = std::make_unique<tls::ClientChannel>(std::move(tls));
+    tls_ok_ = tls_->Handshake(tcp_, "127.0.0.1", 2.0, &tls_error_);
+  }
+}
+
+long TestClient::Recv(char* buf, size_t n, int timeout_ms) {
+  if (tls_) return tls_->Read(buf, n, timeout_ms / 1000.0);
+  if (!WaitReadable(tcp_, timeout_ms)) return 0;
+  const ssize_t r = ::recv(tcp_, buf, n, 0);
+  return r > 0 ? r : -1;
 }
 
 TestClient::~TestClient() {
@@ -77,6 +88,10 @@ TestClient::~TestClient() {
 }
 
 void TestClient::SendBytes(const std::string& bytes) {
+  if (tls_) {
+    tls_->Write(bytes, 2.0);
+    return;
+  }
   size_t off = 0;
   while (off < bytes.size()) {
     const ssize_t n = ::send(tcp_, bytes.data() + off, bytes.size() - off, MSG_NOSIGNAL);
@@ -103,9 +118,9 @@ std::optional<proto::ControlMessage> TestClient::ReadFrame(int timeout_ms) {
     const int left = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(
                                           until - std::chrono::steady_clock::now())
                                           .count());
-    if (left <= 0 || !WaitReadable(tcp_, left)) return std::nullopt;
+    if (left <= 0) return std::nullopt;
     char buf[4096];
-    const ssize_t n = ::recv(tcp_, buf, sizeof buf, 0);
+    const long n = Recv(buf, sizeof buf, left);
     if (n <= 0) return std::nullopt;
     reader_.Append(std::string_view(buf, static_cast<size_t>(n)));
   }
@@ -117,8 +132,15 @@ bool TestClient::WaitClosed(int timeout_ms) {
     const int left = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(
                                           until - std::chrono::steady_clock::now())
                                           .count());
-    if (left <= 0 || !WaitReadable(tcp_, left)) return false;
+    if (left <= 0) return false;
     char buf[4096];
+    if (tls_) {
+      const long n = tls_->Read(buf, sizeof buf, left / 1000.0);
+      if (n < 0) return true;
+      if (n == 0) return false;
+      continue;
+    }
+    if (!WaitReadable(tcp_, left)) return false;
     const ssize_t n = ::recv(tcp_, buf, sizeof buf, 0);
     if (n == 0) return true;
     if (n < 0) return errno == ECONNRESET;

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "proto/robot.pb.h"
+#include "proto/tls.h"
 #include "proto/wire.h"
 #include "proto/wire.pb.h"
 
@@ -20,7 +21,9 @@ proto::Hello MakeHello(const proto::RobotProfile& p, const std::string& credenti
 
 class TestClient {
  public:
-  explicit TestClient(uint16_t tcp_port);  // connects to 127.0.0.1; aborts the test on failure
+  // Connects to 127.0.0.1 (a test failure if it cannot); with `tls`, handshakes too (the
+  // outcome in tls_ok() / tls_error(); the server's certificate must name 127.0.0.1).
+  explicit TestClient(uint16_t tcp_port, std::shared_ptr<tls::Context> tls = nullptr);
   ~TestClient();
   TestClient(const TestClient&) = delete;
   TestClient& operator=(const TestClient&) = delete;
@@ -46,9 +49,18 @@ class TestClient {
   const wire::SessionKey& key() const { return key_; }
   const proto::SessionInfo& info() const { return info_; }
   int udp_fd() const { return udp_; }
+  bool tls_ok() const { return tls_ok_; }
+  // Why the handshake or the last read failed ("" if it did not).
+  std::string tls_error() const { return tls_error_.empty() && tls_ ? tls_->error() : tls_error_; }
+  std::string server_identity() const { return tls_ ? tls_->peer_common_name() : ""; }
 
  private:
+  // Reads into buf within timeout_ms: > 0 bytes, 0 timeout, -1 closed.
+  long Recv(char* buf, size_t n, int timeout_ms);
   int tcp_ = -1, udp_ = -1;
+  std::unique_ptr<tls::ClientChannel> tls_;
+  bool tls_ok_ = false;
+  std::string tls_error_;
   wire::FrameReader reader_;
   uint64_t session_id_ = 0;
   wire::SessionKey key_{};

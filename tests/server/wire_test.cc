@@ -88,5 +88,58 @@ TEST_F(WireTest, SeedRuleMatchesTheDocumentedFormula) {
   EXPECT_NE(RequestSeed(5, 9), RequestSeed(6, 9));
 }
 
+std::string Hex(const std::string& s) {
+  static const char* d = "0123456789abcdef";
+  std::string out;
+  for (unsigned char c : s) {
+    out.push_back(d[c >> 4]);
+    out.push_back(d[c & 15]);
+  }
+  return out;
+}
+
+// The vectors of proto/README.md ("Worked example"), byte for byte.
+TEST_F(WireTest, ReadmeVectorsAreWhatTheCodeWrites) {
+  proto::ControlMessage m;
+  auto* h = m.mutable_hello();
+  h->set_protocol_version(1);
+  h->set_client_name("kat");
+  auto* p = h->mutable_profile();
+  p->set_body_length(0.40);
+  p->set_body_width(0.13);
+  p->set_abduction_length(0.08);
+  p->set_thigh_length(0.23);
+  p->set_shank_length(0.24);
+  p->set_base_mass(4.80);
+  p->set_abduction_mass(0.51);
+  p->set_thigh_mass(0.89);
+  p->set_shank_mass(0.16);
+  h->set_layout_version(1);
+  h->set_robot_name("go1");
+  std::string frame;
+  AppendFrame(m, &frame);
+  EXPECT_EQ(Hex(frame),
+            "000000630a61080112036b61741a51099a9999999999d93f11a4703d0ad7a3c03f197b14ae47e17ab43f"
+            "21713d0ad7a370cd3f29b81e85eb51b8ce3f3133333333333313403952b81e85eb51e03f417b14ae47e1"
+            "7aec3f497b14ae47e17ac43f28013203676f31");
+  proto::Observation o;
+  o.set_sequence(1);
+  o.set_client_send_time_us(1000);
+  for (float v : {0.5f, 0.f, 0.f}) o.add_command(v);
+  for (float v : {0.5f, 0.f, 0.f}) o.add_gait(v);
+  SessionKey key;
+  for (size_t i = 0; i < key.size(); ++i) key[i] = static_cast<uint8_t>(i);
+  std::string d;
+  SealDatagram(DatagramKind::kObservation, 0x0123456789abcdefull, key, o.SerializeAsString(), &d);
+  EXPECT_EQ(Hex(d.substr(0, kHeaderSize)), "4d440101efcdab8967452301");
+  EXPECT_EQ(Hex(d.substr(kHeaderSize, d.size() - kHeaderSize - kTagSize)),
+            "080110e807220c0000003f00000000000000002a0c0000003f0000000000000000");
+  EXPECT_EQ(Hex(d.substr(d.size() - kTagSize)),
+            "4c578680f283139cddaa6f6c3d00e557eb4d0a701771293bddd3d4d23c7a8f4f");
+  std::string_view payload;
+  EXPECT_EQ(OpenDatagram(Bytes(d), key, &payload), DatagramError::kNone);
+  EXPECT_EQ(RequestSeed(0x0123456789abcdefull, 1), 0x4a0fab93cd1a3b84ull);
+}
+
 }  // namespace
 }  // namespace morphd::wire
