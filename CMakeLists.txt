@@ -69,6 +69,8 @@ if(MORPHD_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
   add_subdirectory(tests)
+  # libFuzzer targets, built with clang when it is installed (optional; fuzz/README.md).
+  include(fuzz/fuzz.cmake)
 endif()
 
 # Thin robot-side targets must never pull in Simbody or the trainer.
