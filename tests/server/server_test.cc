@@ -601,12 +601,12 @@ int CountLines(const std::vector<testing::CapturedLine>& lines, const std::strin
 TEST_F(ServerTest, DescriptorExhaustionBacksOffQuietlyAndRecovers) {
   auto cfg = TestConfig();
   cfg.set_metrics_port(-1);
-  policy_ = RandomPolicy(7);
-  server_ = std::make_unique<Server>(cfg, policy_);  // listening, not accepting yet
-  // Three robots connect (the kernel completes them into the listen backlog).
-  std::vector<std::unique_ptr<TestClient>> robots;
-  for (int i = 0; i < 3; ++i) robots.push_back(std::make_unique<TestClient>(server_->tcp_port()));
-  // Fill this process's descriptor table, then let the server accept.
+  StartServer(cfg);
+  // One robot walks already (its session and UDP socket are open); three more will connect
+  // once this process's descriptor table is full (their sockets are made now).
+  auto walking = Connect(testing::Go1Profile());
+  std::vector<int> late;
+  for (int i = 0; i < 3; ++i) late.push_back(::socket(AF_INET, SOCK_STREAM, 0));
   rlimit old{};
   ASSERT_EQ(::getrlimit(RLIMIT_NOFILE, &old), 0);
   rlimit low = old;
@@ -615,29 +615,42 @@ TEST_F(ServerTest, DescriptorExhaustionBacksOffQuietlyAndRecovers) {
   std::vector<int> filler;
   for (int fd; (fd = ::open("/dev/null", O_RDONLY | O_CLOEXEC)) >= 0;) filler.push_back(fd);
   ASSERT_EQ(errno, EMFILE);
-  server_->Start();
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(server_->tcp_port());
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  for (int fd : late)  // completed by the kernel into the backlog; accept() now fails EMFILE
+    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof to), 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   const double cpu0 = CpuSeconds();
   const auto t0 = std::chrono::steady_clock::now();
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-  const double cpu = (CpuSeconds() - cpu0) /
-                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // Meanwhile the robot with a session is served as usual (it needs no new descriptor).
+  int ok = 0;
+  for (uint64_t seq = 1; seq <= 40; ++seq) {
+    walking->SendObservation(RandomObservation(seq, seq));
+    auto a = walking->ReadAction();
+    ok += a && a->status() == proto::ACTION_OK;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double cpu = (CpuSeconds() - cpu0) / seconds;
   const int lines = CountLines(Lines(), "accept failed");
   const uint64_t errors = server_->metrics().accept_errors.load();
   for (int fd : filler) ::close(fd);
   ::setrlimit(RLIMIT_NOFILE, &old);
-  std::printf("descriptor exhaustion, 1.2 s: %d log lines, %llu accept errors, CPU %.1f %% of a core\n",
-              lines, static_cast<unsigned long long>(errors), 100 * cpu);
+  std::printf("descriptor exhaustion, %.2f s: %d log lines, %llu accept errors, CPU %.1f %% of a "
+              "core (serving included); the robot with a session: %d/40 OK\n",
+              seconds, lines, static_cast<unsigned long long>(errors), 100 * cpu, ok);
+  EXPECT_EQ(ok, 40);
   EXPECT_LE(lines, 2) << "accept errors are logged at a limited rate";
   EXPECT_GE(errors, 1u);
   EXPECT_LE(errors, 40u) << "the accept loop backs off";
   EXPECT_LT(cpu, 0.25);
-  // Once descriptors are free again the waiting robots are served.
-  for (auto& r : robots) {
-    auto m = r->Handshake(MakeHello(testing::Go1Profile(), kCred));
-    EXPECT_TRUE(m.has_session()) << m.DebugString();
-  }
-  EXPECT_EQ(server_->sessions(), 3u);
+  // Once descriptors are free again the waiting robots are accepted (within the 1 s back-off).
+  for (int i = 0; i < 300 && server_->metrics().pending_connections.load() < 3; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(server_->metrics().pending_connections.load(), 3);
+  for (int fd : late) ::close(fd);
   ExpectLog(spdlog::level::warn, "accept failed");
 }
 
