@@ -2,6 +2,7 @@
 morphd_test(server_wire_test
   SOURCES wire_test.cc
   DEPS morphd::proto GTest::gtest_main)
+target_compile_definitions(server_wire_test PRIVATE MORPHD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 morphd_test(server_test
   SOURCES server_test.cc test_client.cc
   DEPS morphd::server GTest::gtest_main)

@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cctype>
+#include <cstdlib>
+#include <fstream>
 #include <string>
 
 #include "proto/wire.pb.h"
@@ -139,6 +142,33 @@ TEST_F(WireTest, ReadmeVectorsAreWhatTheCodeWrites) {
   std::string_view payload;
   EXPECT_EQ(OpenDatagram(Bytes(d), key, &payload), DatagramError::kNone);
   EXPECT_EQ(RequestSeed(0x0123456789abcdefull, 1), 0x4a0fab93cd1a3b84ull);
+}
+
+// The field-number tables of proto/README.md agree with the messages ("| 3 `profile` |" rows).
+TEST_F(WireTest, ReadmeFieldNumbersMatchTheProto) {
+  std::ifstream f(std::string(MORPHD_SOURCE_DIR) + "/proto/README.md");
+  ASSERT_TRUE(f) << "proto/README.md not found";
+  std::string line;
+  const google::protobuf::Descriptor* table = nullptr;
+  int rows = 0;
+  while (std::getline(f, line)) {
+    if (line.rfind("| Hello field |", 0) == 0) table = proto::Hello::descriptor();
+    else if (line.rfind("| SessionInfo field |", 0) == 0) table = proto::SessionInfo::descriptor();
+    else if (line.rfind("| field |", 0) == 0) table = nullptr;  // other tables: datagram payloads
+    if (!table || line.size() < 4 || line[0] != '|' || !std::isdigit(static_cast<unsigned char>(line[2])))
+      continue;
+    const int number = std::atoi(line.c_str() + 2);
+    const size_t a = line.find('`'), b = line.find('`', a + 1);
+    ASSERT_NE(b, std::string::npos) << line;
+    const std::string name = line.substr(a + 1, b - a - 1);
+    const auto* field = table->FindFieldByName(name);
+    ASSERT_NE(field, nullptr) << table->name() << " has no field " << name;
+    EXPECT_EQ(field->number(), number) << table->name() << "." << name;
+    ++rows;
+  }
+  EXPECT_EQ(rows, proto::Hello::descriptor()->field_count() +
+                      proto::SessionInfo::descriptor()->field_count())
+      << "every Hello and SessionInfo field is in the README";
 }
 
 }  // namespace
