@@ -88,6 +88,7 @@ int RunPolicyBench(const std::vector<std::string>& args) {
   std::string json_path;
   bool quick = false;
   bool train_only = false;
+  int profile_actions = 0;
   int max_b = 256;
   for (size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--help" || args[i] == "-h") {
@@ -96,7 +97,8 @@ int RunPolicyBench(const std::vector<std::string>& args) {
           "  One 60-step DDPM action at B = 1 on one thread; throughput (actions/s, GFLOP/s) for\n"
           "  B = 1..256; training samples/s at batch 4096 (--quick: 1024) on 1 and 2 threads.\n"
           "  Beside each: the plain reference path and Eigen's matrix-product throughput for the\n"
-          "  same shapes in the same kernel set (MORPHD_KERNEL=generic|avx2|avx512 forces one).\n");
+          "  same shapes in the same kernel set (MORPHD_KERNEL=generic|avx2|avx512 forces one).\n"
+          "  --profile-b1 N: only N B = 1 DDPM-60 actions, no output (for callgrind/cachegrind).\n");
       return 0;
     } else if (args[i] == "--json" && i + 1 < args.size()) {
       json_path = args[++i];
@@ -104,12 +106,23 @@ int RunPolicyBench(const std::vector<std::string>& args) {
       quick = true;
     } else if (args[i] == "--train-only") {
       train_only = true;
+    } else if (args[i] == "--profile-b1" && i + 1 < args.size()) {
+      profile_actions = std::stoi(args[++i]);
     } else if (args[i] == "--max-batch" && i + 1 < args.size()) {
       max_b = std::stoi(args[++i]);
     } else {
       std::fprintf(stderr, "morphd bench policy: unknown argument '%s'\n", args[i].c_str());
       return 2;
     }
+  }
+  if (profile_actions > 0) {
+    auto p = Policy::CreateRandom(proto::ModelArchitecture(), 1);
+    Workspace w(*p, 1, 1);
+    std::array<float, 12> a{};
+    const obs::PolicyInput in = BenchInput(0);
+    for (int i = 0; i < profile_actions; ++i)
+      Sample(*p, w, in, SampleOptions{SamplerKind::kDdpm, p->diffusion_steps(), 0.f, uint64_t(i)}, a);
+    return 0;
   }
   const double min_s = quick ? 0.05 : 0.2;
   const int reps = quick ? 2 : 3;

@@ -1,7 +1,7 @@
 #include "models/kernels.h"
 
+#include <cstdio>
 #include <cstdlib>
-#include <stdexcept>
 
 namespace morphd::models::kernels {
 
@@ -49,8 +49,13 @@ const KernelSet& Choose() {
   if (env && *env) {
     const std::string want = env;
     if (const KernelSet* k = Find(want)) return *k;
-    throw std::runtime_error("MORPHD_KERNEL=" + want + ": not a kernel set this CPU runs (compiled: " +
-                             Names(Compiled()) + "; this CPU runs: " + Names(Supported()) + ")");
+    // A start-up configuration error: say what is wrong and stop (no exception escapes into
+    // whatever first touched the kernels, possibly a helper thread).
+    std::fprintf(stderr,
+                 "morphd: MORPHD_KERNEL=%s: not a kernel set this CPU runs (compiled: %s; this "
+                 "CPU runs: %s)\n",
+                 want.c_str(), Names(Compiled()).c_str(), Names(Supported()).c_str());
+    std::exit(2);
   }
   return *Supported().front();
 }

@@ -6,7 +6,8 @@
 // kernels_avx2.cc: -mavx2 -mfma, kernels_avx512.cc: -mavx512f/vl/bw/dq; models/CMakeLists.txt);
 // no other file of the program is compiled with those flags. The first call picks the best set
 // the CPU supports (CPUID); the environment variable MORPHD_KERNEL=generic|avx2|avx512 forces
-// one (an unknown or unsupported name is a startup error naming what this CPU supports).
+// one (an unknown or unsupported name stops the program at the first use of the kernels with
+// exit status 2 and a message naming the sets this CPU runs).
 //
 // Layouts: activations are row-major, one sample per row (rows x features, leading dim ld).
 // Weights are packed in panels of kPanel output columns: panel p holds, for every input k,
@@ -81,8 +82,8 @@ struct KernelSet {
   const char* (*eigen_simd)();
 };
 
-// The set in use (chosen on the first call; see above). Throws std::runtime_error when
-// MORPHD_KERNEL names a set that is unknown or that this CPU cannot run.
+// The set in use (chosen on the first call; see above). Exits with status 2 and a message
+// when MORPHD_KERNEL names a set that is unknown or that this CPU cannot run.
 const KernelSet& Active();
 // Every set compiled into this binary that this CPU can run, best first.
 std::vector<const KernelSet*> Supported();

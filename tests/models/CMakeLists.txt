@@ -18,3 +18,8 @@ morphd_test(models_alloc_test
 morphd_test(models_cli_test
   SOURCES cli_test.cc
   DEPS morphd::models_cli GTest::gtest_main)
+# A kernel set this CPU cannot run (or no such set) is refused by name, not a crash.
+add_test(NAME models_kernel_env_refused COMMAND $<TARGET_FILE:morphd> version)
+set_tests_properties(models_kernel_env_refused PROPERTIES
+  ENVIRONMENT MORPHD_KERNEL=sse9 LABELS unit
+  PASS_REGULAR_EXPRESSION "MORPHD_KERNEL=sse9: not a kernel set this CPU runs \\(compiled: [a-z0-9 ]+; this CPU runs: [a-z0-9 ]*generic\\)")

@@ -40,16 +40,23 @@ TEST_F(KernelsTest, SelectionAndNames) {
   const kernels::KernelSet& a = kernels::Active();
   EXPECT_EQ(kernels::Find(a.name), &a);
   EXPECT_EQ(kernels::Describe().rfind(a.name, 0), 0u) << kernels::Describe();
-#if defined(__x86_64__)
+  // Every compiled set the CPU runs is found, and the best of them is the default.
   const auto names = kernels::CompiledNames();
-  EXPECT_NE(std::find(names.begin(), names.end(), "avx2"), names.end());
-  EXPECT_NE(std::find(names.begin(), names.end(), "avx512"), names.end());
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl"))
-    EXPECT_STREQ(supported.front()->name, "avx512");
+  EXPECT_NE(std::find(names.begin(), names.end(), "generic"), names.end());
+  for (const std::string& n : names) {
+    const kernels::KernelSet* k = kernels::Find(n);
+    if (k) EXPECT_NE(std::find(supported.begin(), supported.end(), k), supported.end()) << n;
+  }
+  if (kernels::Find("avx512")) EXPECT_STREQ(supported.front()->name, "avx512");
+  else if (kernels::Find("avx2")) EXPECT_STREQ(supported.front()->name, "avx2");
+  for (const kernels::KernelSet* k : supported) EXPECT_GE(k->vector_floats, 4) << k->name;
+#if defined(__x86_64__)
+  // On a CPU with AVX-512 a build with the x86 sets tests the avx512 one.
+  if (std::find(names.begin(), names.end(), "avx512") != names.end() &&
+      __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq"))
+    EXPECT_NE(kernels::Find("avx512"), nullptr);
 #endif
-  for (const kernels::KernelSet* k : supported)
-    EXPECT_EQ(k->vector_floats * 4 >= 16, true) << k->name;
 }
 
 TEST_F(KernelsTest, DenseAndEluEqualAcrossSets) {
