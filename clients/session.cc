@@ -363,6 +363,11 @@ bool ClientSession::RunSession(int index) {
       if (msg.has_notice())
         logger->info("{} notice {}: {}", log::SessionTag(si.session_id()),
                      proto::NoticeKind_Name(msg.notice().kind()), msg.notice().message());
+      if (msg.has_notice() && msg.notice().kind() == proto::NOTICE_SHUTTING_DOWN) {
+        why = "server draining: moving to the next server";  // fails over like a goodbye
+        end = true;
+        break;
+      }
     }
     if (end) break;
     const double since = unanswered_since_s_.load();

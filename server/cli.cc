@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -69,7 +70,10 @@ int RunServe(const std::vector<std::string>& argv) {
         "  Serves the policy to robots: control plane on TCP, data plane on UDP, Prometheus\n"
         "  metrics over HTTP (proto/README.md describes the protocol). SIGHUP reloads the model\n"
         "  file without dropping sessions, and the TLS files (certificate, key, CA, CRL) and the\n"
-        "  allow list, ending sessions no longer allowed; SIGINT / SIGTERM shut down gracefully.\n"
+        "  allow list, ending sessions no longer allowed; SIGTERM drains (refuses new sessions,\n"
+        "  tells the open ones to move, answers them until they left or drain_timeout_ms), then\n"
+        "  exits; SIGINT shuts down at once (goodbye to every session, in-flight rows answered).\n"
+        "  The metrics port serves /metrics, /healthz (liveness) and /readyz (readiness).\n"
         "  Beyond loopback it needs --tls.ca_file/cert_file/key_file and --allow_list\n"
         "  (`morphd certs`, deploy/README.md), or --insecure_no_tls for development.\n"
         "  --port_file writes {\"tcp\":..,\"udp\":..,\"metrics\":..} once listening.\n"
@@ -161,7 +165,12 @@ int RunServe(const std::vector<std::string>& argv) {
       }
       continue;
     }
-    logger->info("{}: shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    if (sig == SIGTERM) {
+      logger->info("SIGTERM: draining (up to {} ms), then shutting down", config.drain_timeout_ms());
+      server->Drain(std::chrono::milliseconds(config.drain_timeout_ms()));
+    } else {
+      logger->info("SIGINT: shutting down");
+    }
     break;
   }
   server->Shutdown();

@@ -254,8 +254,8 @@ void ControlConnection::OnHello(const proto::Hello& h) {
       return;
     }
   }
-  if (core_->draining.load()) {
-    Refuse(proto::REFUSAL_SHUTTING_DOWN, "server is shutting down");
+  if (core_->draining.load() || !core_->admitting.load()) {
+    Refuse(proto::REFUSAL_SHUTTING_DOWN, "server is draining: connect to another server");
     return;
   }
   const auto policy = core_->scheduler->policy();

@@ -46,7 +46,8 @@ struct ServerCore {
   std::unique_ptr<Scheduler> scheduler;
   uint16_t udp_port = 0;  // bound data-plane port, announced in SessionInfo
   std::atomic<proto::ServerState> state{proto::SERVER_SERVING};
-  std::atomic<bool> draining{false};
+  std::atomic<bool> draining{false};   // shutting down: data plane answers SHUTTING_DOWN
+  std::atomic<bool> admitting{true};   // false from Drain() on: Hellos are refused
 
   // TLS: null when the control plane is plaintext (loopback or insecure_no_tls). Take a copy
   // with Tls(); Server::ReloadTls swaps it.

@@ -333,13 +333,22 @@ void Scheduler::FinishDone() {
 
 void Scheduler::Loop() {
   auto logger = log::Get("scheduler");
+  const auto beat = [this] {
+    beat_us_.store(std::chrono::duration_cast<std::chrono::microseconds>(
+                       Clock::now().time_since_epoch()).count(),
+                   std::memory_order_relaxed);
+  };
   while (true) {
     std::shared_ptr<const models::Policy> next;
     bool stopping = false;
+    beat();
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      if (active_.empty())
-        cv_.wait(lock, [&] { return stop_ || ring_count_ > 0 || pending_policy_; });
+      // Idle: wake every 100 ms to stamp the liveness beat (/healthz)
+      while (active_.empty() && !(stop_ || ring_count_ > 0 || pending_policy_)) {
+        cv_.wait_for(lock, std::chrono::milliseconds(100));
+        beat();
+      }
       stopping = stop_;
       if (pending_policy_ && active_.empty()) next = std::move(pending_policy_);
     }
@@ -386,6 +395,7 @@ void Scheduler::Loop() {
     FinishDone();
   }
   in_flight_.store(0);
+  beat_us_.store(0);
 }
 
 }  // namespace morphd::server

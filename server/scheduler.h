@@ -89,6 +89,9 @@ class Scheduler {
   int max_batch() const { return max_batch_; }
   int in_flight() const { return in_flight_.load(std::memory_order_relaxed); }
   int queued() const;
+  // Liveness: the scheduler thread stamps this at least every 100 ms while it runs (waiting
+  // idle or batching); 0 before Start and after Stop. Steady clock, us since its epoch.
+  int64_t last_beat_us() const { return beat_us_.load(std::memory_order_relaxed); }
   // Predicted duration of one iteration with `rows` rows, us (after the online scaling).
   double PredictIterationUs(int rows) const;
 
@@ -137,6 +140,7 @@ class Scheduler {
   bool stop_ = false;
 
   std::atomic<int> in_flight_{0};
+  std::atomic<int64_t> beat_us_{0};
   std::thread thread_;
 };
 

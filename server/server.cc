@@ -23,12 +23,15 @@ namespace {
 using asio::ip::tcp;
 using asio::ip::udp;
 
+}  // namespace
+
 // One HTTP exchange on the metrics port: read the request head (<= 8 KiB, 2 s), answer
-// /metrics (or /) with the Prometheus text, anything else 404, then close.
+// /metrics (or /) with the Prometheus text, /healthz and /readyz with 200 or 503 and the
+// reason, anything else 404, then close.
 class MetricsExchange : public std::enable_shared_from_this<MetricsExchange> {
  public:
-  MetricsExchange(tcp::socket s, const Metrics* m)
-      : socket_(std::move(s)), timer_(socket_.get_executor()), metrics_(m) {}
+  MetricsExchange(tcp::socket s, const Server* server)
+      : socket_(std::move(s)), timer_(socket_.get_executor()), server_(server) {}
   void Start() {
     timer_.expires_after(std::chrono::seconds(2));
     timer_.async_wait([self = shared_from_this()](const std::error_code& ec) {
@@ -49,12 +52,19 @@ class MetricsExchange : public std::enable_shared_from_this<MetricsExchange> {
       Close();
       return;
     }
-    std::string body, status = "200 OK";
-    if (request_.rfind("GET /metrics ", 0) == 0 || request_.rfind("GET / ", 0) == 0) {
-      body = metrics_->Render();
+    std::string body, status = "200 OK", why;
+    const auto is = [&](const char* path) {
+      return request_.rfind(std::string("GET ") + path + " ", 0) == 0;
+    };
+    if (is("/metrics") || is("/")) {
+      body = server_->metrics().Render();
+    } else if (is("/healthz") || is("/readyz")) {
+      const bool ok = is("/healthz") ? server_->Live(&why) : server_->Ready(&why);
+      if (!ok) status = "503 Service Unavailable";
+      body = (ok ? std::string("ok") : why) + "\n";
     } else {
       status = "404 Not Found";
-      body = "morphd: only GET /metrics is served here\n";
+      body = "morphd: only GET /metrics, /healthz and /readyz are served here\n";
     }
     response_ = "HTTP/1.0 " + status +
                 "\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: " +
@@ -70,9 +80,11 @@ class MetricsExchange : public std::enable_shared_from_this<MetricsExchange> {
   }
   tcp::socket socket_;
   asio::steady_timer timer_;
-  const Metrics* metrics_;
+  const Server* server_;
   std::string request_, response_;
 };
+
+namespace {
 
 asio::ip::address Address(const std::string& s) {
   std::error_code ec;
@@ -215,6 +227,9 @@ Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::P
   if (!(config.min_deadline_ms() > 0 && config.min_deadline_ms() <= config.scheduler().deadline_ms()))
     throw ConfigError("min_deadline_ms must be in (0, scheduler.deadline_ms], got " +
                       std::to_string(config.min_deadline_ms()));
+  if (config.drain_timeout_ms() < 0 || config.drain_timeout_ms() > 600000)
+    throw ConfigError("drain_timeout_ms must be in 0..600000, got " +
+                      std::to_string(config.drain_timeout_ms()));
   const auto addr = Address(config.bind_address());
   core_.plain_context = std::make_shared<asio::ssl::context>(asio::ssl::context::tls_server);
   if (tls::Configured(config.tls())) {
@@ -364,7 +379,7 @@ void Server::AcceptMetrics() {
                                        !metrics_acceptor_.is_open())
                                      return;
                                    if (!ec)
-                                     std::make_shared<MetricsExchange>(std::move(s), &core_.metrics)
+                                     std::make_shared<MetricsExchange>(std::move(s), this)
                                          ->Start();
                                    AcceptMetrics();
                                  });
@@ -517,13 +532,14 @@ void Server::Shutdown() {
   shut_down_ = true;
   auto logger = log::Get("server");
   if (started_) logger->info("shutting down: {} sessions", core_.sessions.size());
+  const bool drained = !core_.admitting.exchange(false);  // Drain() sent the notice already
   core_.draining.store(true);
   core_.state.store(proto::SERVER_DRAINING);
   // Robots first: notice, goodbye; new connections are no longer accepted
   proto::ControlMessage notice;
   notice.mutable_notice()->set_kind(proto::NOTICE_SHUTTING_DOWN);
   notice.mutable_notice()->set_message("server shutting down");
-  core_.Broadcast(notice);
+  if (!drained) core_.Broadcast(notice);
   core_.GoodbyeAll("server shutting down");
   asio::post(io_, [this] {
     std::error_code ec;
@@ -548,6 +564,55 @@ void Server::Shutdown() {
   if (started_) logger->info("shut down");
   done_.store(true);
   done_.notify_all();
+}
+
+size_t Server::Drain(std::chrono::milliseconds timeout) {
+  auto logger = log::Get("server");
+  if (core_.admitting.exchange(false) && !core_.draining.load()) {
+    core_.state.store(proto::SERVER_DRAINING);
+    logger->info("draining: {} sessions told to move, new sessions refused, up to {} ms",
+                 core_.sessions.size(), timeout.count());
+    proto::ControlMessage notice;
+    notice.mutable_notice()->set_kind(proto::NOTICE_SHUTTING_DOWN);
+    notice.mutable_notice()->set_message("server draining: move to another server");
+    core_.Broadcast(notice);
+    const auto end = Clock::now() + timeout;
+    while (Clock::now() < end && core_.sessions.size() > 0)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  const size_t left = core_.sessions.size();
+  if (left > 0) logger->warn("drain: {} sessions still open after {} ms, saying goodbye", left,
+                             timeout.count());
+  Shutdown();
+  return left;
+}
+
+bool Server::Live(std::string* why) const {
+  const int64_t beat = core_.scheduler->last_beat_us();
+  const int64_t now = std::chrono::duration_cast<std::chrono::microseconds>(
+                          Clock::now().time_since_epoch()).count();
+  if (beat == 0) {
+    *why = "scheduler thread not running";
+    return false;
+  }
+  // The beat comes at least every 100 ms idle, or after each batched pass (a few ms)
+  if (now - beat > 5'000'000) {
+    *why = "scheduler thread stuck: no beat for " + std::to_string((now - beat) / 1000) + " ms";
+    return false;
+  }
+  return true;
+}
+
+bool Server::Ready(std::string* why) const {
+  if (!core_.scheduler->policy()) {
+    *why = "no model loaded";
+    return false;
+  }
+  if (!core_.admitting.load() || core_.draining.load()) {
+    *why = "draining: not admitting sessions";
+    return false;
+  }
+  return Live(why);
 }
 
 void Server::Wait() { done_.wait(false); }

@@ -4,7 +4,13 @@
 //   Server s(config, policy);   // binds; throws ConfigError / std::system_error
 //   s.Start();                  // network threads + scheduler
 //   s.Reload(new_policy);       // hot swap between iterations, sessions stay
+//   s.Drain();                  // SIGTERM: refuse Hellos, tell sessions to move, answer their
+//                               // observations until they left (drain_timeout_ms), Shutdown()
 //   s.Shutdown();               // graceful: notice + goodbye, in-flight rows answered
+//
+// The metrics port also answers the orchestrator's probes: GET /healthz (200 while the
+// scheduler thread stamps its beat; liveness) and GET /readyz (200 while a model is loaded,
+// the scheduler runs and the server admits sessions; readiness). Otherwise 503, the body says why.
 //
 // Network threads only receive, authenticate, validate and hand over (data_plane.h); the one
 // scheduler thread owns the batch (scheduler.h). Thread-safety: all public methods may be
@@ -18,6 +24,7 @@
 #include <asio/steady_timer.hpp>
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -45,6 +52,13 @@ class Server : public ReplySink {
   // the server is plaintext. Throws ConfigError (the old material keeps serving).
   bool ReloadTls();
   void Shutdown();
+  // Stops admitting (Hello -> REFUSAL_SHUTTING_DOWN, /readyz 503), sends every session
+  // NOTICE_SHUTTING_DOWN, keeps answering observations until no session is left or `timeout`
+  // has passed, then Shutdown(). Returns the sessions that were still open at the end.
+  size_t Drain(std::chrono::milliseconds timeout);
+  // Probes (the metrics port's /healthz and /readyz): true when fine, else false and `why`.
+  bool Live(std::string* why) const;
+  bool Ready(std::string* why) const;
   // Blocks until Shutdown() has finished (from another thread or a signal handler).
   void Wait();
 

@@ -1,6 +1,7 @@
 // The client session against the real `morphd serve` binary (an untrained random policy):
 // the wire, the MAC and the session set-up agree with the server's, and failover between two
-// real servers, one killed with SIGKILL, takes less than a second.
+// real servers, one killed with SIGKILL, takes less than a second; one stopped with SIGTERM
+// drains: its session is told to move, moves, and the process exits well before its bound.
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -118,6 +119,42 @@ TEST_F(RealServerTest, FailoverBetweenRealServersWithinASecond) {
   EXPECT_LT(t, 1.0) << "failover took " << t << " s";
   EXPECT_EQ(s.server_index(), 1);
   std::printf("failover to the second real server: first answer %.3f s after SIGKILL\n", t);
+  s.Stop();
+}
+
+TEST_F(RealServerTest, SigtermDrainsTheSessionToTheNextServer) {
+  ExpectLog(spdlog::level::warn, "server draining: moving to the next server");
+  ServeProcess a("da"), b("db");
+  ASSERT_GT(a.tcp_port(), 0);
+  ASSERT_GT(b.tcp_port(), 0);
+  proto::SessionConfig cfg;
+  cfg.add_server()->set_tcp_port(a.tcp_port());
+  cfg.add_server()->set_tcp_port(b.tcp_port());
+  ClientSession s(cfg, testing::Go1Description());
+  s.Start();
+  ASSERT_LT(TimeToAnswer(s, 3.0), 2.0);
+  EXPECT_EQ(s.server_index(), 0);
+  // SIGTERM while the robot ticks at 50 Hz: drain (default drain_timeout_ms 5000), exit.
+  double exit_s = 0;
+  const double t0 = MonotonicSeconds();
+  std::thread killer([&] {
+    a.Kill(SIGTERM);  // returns once the process has exited
+    exit_s = MonotonicSeconds() - t0;
+  });
+  int answered = 0, missed = 0;
+  while (MonotonicSeconds() - t0 < 1.5) {  // one exchange per 20 ms tick
+    const double tick = MonotonicSeconds();
+    (TimeToAnswer(s, 0.016) < 1e8 ? answered : missed)++;
+    const double left = tick + 0.02 - MonotonicSeconds();
+    if (left > 0) std::this_thread::sleep_for(std::chrono::duration<double>(left));
+  }
+  killer.join();
+  // The session left on the notice, so the drain ended long before its 5 s bound.
+  EXPECT_LT(exit_s, 4.0) << "drained server exited after " << exit_s << " s";
+  EXPECT_EQ(s.server_index(), 1);
+  EXPECT_LT(TimeToAnswer(s, 1.0), 1.0);
+  std::printf("SIGTERM drain: process exited %.3f s after the signal; in the 1.5 s after it %d "
+              "ticks answered, %d unanswered\n", exit_s, answered, missed);
   s.Stop();
 }
 

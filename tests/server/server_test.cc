@@ -100,6 +100,23 @@ class ServerTest : public testing::LogCheckedTest {
     return r.refusal().code();
   }
   uint64_t Drops(DropReason r) { return server_->metrics().drops(r); }
+  // One GET on the metrics port: the whole response (status line, head, body).
+  std::string HttpGet(const std::string& path) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(server_->metrics_port());
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
+    ::send(fd, req.data(), req.size(), 0);
+    std::string resp;
+    char buf[4096];
+    ssize_t n;
+    while ((n = ::recv(fd, buf, sizeof buf, 0)) > 0) resp.append(buf, n);
+    ::close(fd);
+    return resp;
+  }
 
   std::shared_ptr<const models::Policy> policy_;
   std::unique_ptr<Server> server_;
@@ -523,22 +540,7 @@ TEST_F(ServerTest, MetricsEndpointServesPrometheusText) {
   auto c = Connect(testing::Go1Profile());
   c->SendObservation(RandomObservation(1, 1));
   ASSERT_TRUE(c->ReadAction());
-  auto get = [&](const std::string& path) {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(server_->metrics_port());
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-    const std::string req = "GET " + path + " HTTP/1.1\r\nHost: x\r\n\r\n";
-    ::send(fd, req.data(), req.size(), 0);
-    std::string resp;
-    char buf[4096];
-    ssize_t n;
-    while ((n = ::recv(fd, buf, sizeof buf, 0)) > 0) resp.append(buf, n);
-    ::close(fd);
-    return resp;
-  };
+  auto get = [&](const std::string& path) { return HttpGet(path); };
   const std::string m = get("/metrics");
   EXPECT_EQ(m.rfind("HTTP/1.0 200 OK", 0), 0u);
   for (const char* name :
@@ -566,6 +568,100 @@ TEST_F(ServerTest, GracefulShutdownTellsRobotsAndAnswersInFlight) {
   EXPECT_EQ(server_->state(), proto::SERVER_DRAINING);
 }
 
+// Joins a thread when the test leaves early (a failed ASSERT), instead of std::terminate.
+struct JoinAtExit {
+  std::thread& t;
+  ~JoinAtExit() {
+    if (t.joinable()) t.join();
+  }
+};
+
+TEST_F(ServerTest, ProbesSayLiveAndReadyAndWhyNot) {
+  // Before Start: the scheduler thread does not run, so neither live nor ready, with the reason.
+  policy_ = RandomPolicy(7);
+  {
+    Server idle(TestConfig(), policy_);
+    std::string why;
+    EXPECT_FALSE(idle.Live(&why));
+    EXPECT_EQ(why, "scheduler thread not running");
+    EXPECT_FALSE(idle.Ready(&why));
+  }
+  StartServer(TestConfig());
+  const std::string h = HttpGet("/healthz"), r = HttpGet("/readyz");
+  EXPECT_EQ(h.rfind("HTTP/1.0 200 OK", 0), 0u) << h;
+  EXPECT_EQ(r.rfind("HTTP/1.0 200 OK", 0), 0u) << r;
+  EXPECT_NE(r.find("\r\n\r\nok\n"), std::string::npos) << r;
+  // Idle for longer than the beat period: still live (the idle scheduler stamps its beat).
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const int64_t b1 = server_->scheduler().last_beat_us();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_GT(server_->scheduler().last_beat_us(), b1);
+  EXPECT_EQ(HttpGet("/healthz").rfind("HTTP/1.0 200 OK", 0), 0u);
+}
+
+TEST_F(ServerTest, DrainRefusesNewSessionsAnswersTheOpenOnesAndEndsWhenTheyLeave) {
+  StartServer(TestConfig());
+  auto c = Connect(testing::Go1Profile());
+  c->SendObservation(RandomObservation(1, 1));
+  ASSERT_TRUE(c->ReadAction());
+  size_t left = 99;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::thread drainer([&] { left = server_->Drain(std::chrono::milliseconds(20000)); });
+  JoinAtExit join_drainer{drainer};
+  // The session is told to move ...
+  auto n = c->ReadFrame(3000);
+  ASSERT_TRUE(n && n->has_notice()) << (n ? n->DebugString() : "nothing");
+  EXPECT_EQ(n->notice().kind(), proto::NOTICE_SHUTTING_DOWN);
+  // ... not ready any more, still live ...
+  const std::string r = HttpGet("/readyz");
+  EXPECT_EQ(r.rfind("HTTP/1.0 503", 0), 0u) << r;
+  EXPECT_NE(r.find("draining"), std::string::npos) << r;
+  EXPECT_EQ(HttpGet("/healthz").rfind("HTTP/1.0 200 OK", 0), 0u);
+  // ... a new robot is refused with the retry-elsewhere code and a clear message ...
+  std::string message;
+  EXPECT_EQ(RefusalFor(MakeHello(testing::Stoch5Profile(), kCred), &message),
+            proto::REFUSAL_SHUTTING_DOWN);
+  EXPECT_NE(message.find("draining"), std::string::npos) << message;
+  // ... and the open session's ticks are still answered in full.
+  for (uint64_t seq = 2; seq < 5; ++seq) {
+    c->SendObservation(RandomObservation(seq, seq));
+    auto a = c->ReadAction();
+    ASSERT_TRUE(a);
+    EXPECT_EQ(a->status(), proto::ACTION_OK);
+    EXPECT_EQ(a->sequence(), seq);
+  }
+  EXPECT_EQ(server_->state(), proto::SERVER_DRAINING);
+  // The robot moves (closes its connection): the drain ends long before its bound.
+  c.reset();
+  drainer.join();
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(left, 0u);
+  EXPECT_LT(took, 15.0);
+  EXPECT_EQ(server_->sessions(), 0u);
+}
+
+TEST_F(ServerTest, DrainIsBoundedWhenSessionsStay) {
+  StartServer(TestConfig());
+  ExpectLog(spdlog::level::warn, "1 sessions still open after 300 ms");
+  auto c = Connect(testing::Go1Profile());
+  const auto t0 = std::chrono::steady_clock::now();
+  size_t left = 0;
+  std::thread drainer([&] { left = server_->Drain(std::chrono::milliseconds(300)); });
+  JoinAtExit join_drainer{drainer};
+  auto n = c->ReadFrame(3000);
+  ASSERT_TRUE(n && n->has_notice());
+  EXPECT_EQ(n->notice().kind(), proto::NOTICE_SHUTTING_DOWN);
+  // The robot stays: after the bound it gets a goodbye and the connection closes.
+  auto bye = c->ReadFrame(5000);
+  ASSERT_TRUE(bye && bye->has_goodbye()) << (bye ? bye->DebugString() : "nothing");
+  EXPECT_TRUE(c->WaitClosed(5000));
+  drainer.join();
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(left, 1u);
+  EXPECT_GE(took, 0.3);
+  EXPECT_LT(took, 10.0);  // 300 ms drain + up to 1.5 s for the goodbyes, with room for load
+}
+
 TEST_F(ServerTest, BadConfigIsRefusedWithTheFieldName) {
   auto cfg = TestConfig();
   cfg.mutable_scheduler()->set_steps(10);  // ddpm needs K
@@ -581,6 +677,14 @@ TEST_F(ServerTest, BadConfigIsRefusedWithTheFieldName) {
   cfg = TestConfig();
   cfg.mutable_scheduler()->set_sampler("euler");
   EXPECT_THROW(Server s(cfg, RandomPolicy(1)), ConfigError);
+  cfg = TestConfig();
+  cfg.set_drain_timeout_ms(-1);
+  try {
+    Server s(cfg, RandomPolicy(1));
+    ADD_FAILURE() << "accepted drain_timeout_ms -1";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("drain_timeout_ms"), std::string::npos);
+  }
 }
 
 // --- hostile peers (issue 18) ---------------------------------------------------------------
