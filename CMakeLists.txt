@@ -57,12 +57,14 @@ if(NOT MORPHD_GIT_REVISION)
   set(MORPHD_GIT_REVISION "unknown")
 endif()
 
-# --- The tree, in dependency order: proto -> models -> server / clients -> sim -------------
+# --- The tree, in dependency order: proto -> models -> server / clients -> loadgen -> sim -> app
 add_subdirectory(proto)
 add_subdirectory(models)
 add_subdirectory(server)
 add_subdirectory(clients)
+add_subdirectory(loadgen)
 add_subdirectory(sim)
+add_subdirectory(app)
 
 if(MORPHD_BUILD_TESTS)
   enable_testing()
@@ -73,5 +75,6 @@ if(MORPHD_BUILD_TESTS)
   include(fuzz/fuzz.cmake)
 endif()
 
-# Thin robot-side targets must never pull in Simbody or the trainer.
+# Lean targets (the robot-side clients and the `morphd-server` binary) must never pull in
+# Simbody or the trainer.
 morphd_check_thin_targets()

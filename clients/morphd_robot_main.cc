@@ -13,6 +13,8 @@
 #include "clients/robot_daemon.h"
 #include "clients/session.h"
 #include "clients/udp_link.h"
+#include "proto/cli.h"
+#include "proto/cli.pb.h"
 #include "proto/client.pb.h"
 #include "proto/logging.h"
 #include "proto/robot.h"
@@ -25,54 +27,26 @@ void OnSignal(int) {
   if (g_daemon) g_daemon->RequestStop();
 }
 
-void Usage(const morphd::proto::RobotDaemonConfig& defaults) {
-  std::printf(
-      "usage: morphd-robot [--config FILE] [--dotted.field=value ...]\n"
-      "  Drives one robot (Go1 or Stoch 5, real or simulated) with the policy served by a\n"
-      "  morphd server, keeping it safe when the server is late or gone.\n"
-      "  --config FILE  text-format RobotDaemonConfig (proto/client.proto); flags override it\n"
-      "  --check        validate the config and the robot description, then exit\n"
-      "  --probe        listen on link.local_port for the robot's state without sending\n"
-      "                 anything (duration_s seconds, default 2) and print its layout,\n"
-      "                 checksum rule, packet rate, IMU and joints; exit 1 if none decodes\n"
-      "  --session.server.host / .tcp_port are set in the file (repeated field).\n\nflags:\n%s",
-      morphd::DescribeFlags(defaults).c_str());
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace morphd;
   std::vector<std::string> args(argv + 1, argv + argc);
   proto::RobotDaemonConfig config;
+  proto::RobotFlags flags;
+  const cli::VerbUsage usage{
+      "", "[--config FILE] [--check] [--probe] [--dotted.field=value ...]",
+      "  Drives one robot (Go1 or Stoch 5, real or simulated) with the policy served by a\n"
+      "  morphd server, keeping it safe when the server is late or gone. --config names a\n"
+      "  text-format RobotDaemonConfig (proto/client.proto); flags override it.\n"
+      "  --probe listens on link.local_port for the robot's state without sending anything\n"
+      "  (duration_s seconds, default 2) and prints its layout, checksum rule, packet rate, IMU\n"
+      "  and joints; exit 1 if none decodes.\n"
+      "  --session.server.host / .tcp_port are set in the file (repeated field).\n",
+      "morphd-robot"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &config, &flags)) return *rc;
+  const bool check_only = flags.check(), probe = flags.probe();
   try {
-    for (size_t i = 0; i < args.size(); ++i) {
-      if (args[i] == "--help" || args[i] == "-h") {
-        Usage(config);
-        return 0;
-      }
-    }
-    // --config first, then the flags over it.
-    std::vector<std::string> rest;
-    bool check_only = false, probe = false;
-    for (size_t i = 0; i < args.size(); ++i) {
-      if (args[i] == "--check") {
-        check_only = true;
-      } else if (args[i] == "--probe") {
-        probe = true;
-      } else if (args[i] == "--config" && i + 1 < args.size()) {
-        LoadTextProtoFile(args[++i], &config);
-      } else if (args[i].rfind("--config=", 0) == 0) {
-        LoadTextProtoFile(args[i].substr(9), &config);
-      } else {
-        rest.push_back(args[i]);
-      }
-    }
-    const auto left = ApplyFlagOverrides(&config, rest);
-    if (!left.empty()) {
-      std::fprintf(stderr, "morphd-robot: unexpected argument '%s' (--help)\n", left[0].c_str());
-      return 2;
-    }
     log::Setup(config.log());
     if (probe) {
       clients::ProbeOptions opt;

@@ -12,11 +12,12 @@
 
 namespace morphd::clients {
 
-std::array<float, 3> ProjectedGravity(const std::array<float, 4>& q) {
-  const double w = q[0], x = q[1], y = q[2], z = q[3];
-  // g_body = R^T (0, 0, -1): minus the world z axis seen in the trunk frame.
-  return {static_cast<float>(-2 * (x * z - w * y)), static_cast<float>(-2 * (y * z + w * x)),
-          static_cast<float>(-(1 - 2 * (x * x + y * y)))};
+obs::Measurement ToMeasurement(const RobotState& state) {
+  obs::Measurement m;
+  for (int i = 0; i < 4; ++i) m.quaternion[i] = state.quaternion[i];
+  m.q = state.q;
+  m.dq = state.dq;
+  return m;
 }
 
 RobotDaemon::RobotDaemon(const proto::RobotDaemonConfig& config,
@@ -95,11 +96,7 @@ void RobotDaemon::Tick(double answer_deadline_s, double safety_now_s) {
   in.roll = state_.rpy[0];
   in.pitch = state_.rpy[1];
   if (have) {
-    step_.gravity = ProjectedGravity(state_.quaternion);
-    for (int j = 0; j < kNumJoints; ++j) {
-      step_.joint_vel[j] = static_cast<float>(state_.dq[j]);
-      step_.joint_pos_rel[j] = static_cast<float>(state_.q[j] - default_[j]);
-    }
+    step_ = obs::MeasureStep(ToMeasurement(state_), default_);
     history_.Push(step_);
     history_.Write(input_.history);
   }

@@ -18,8 +18,9 @@
 
 namespace morphd::clients {
 
-// Projected gravity in the trunk frame from the trunk's orientation (w, x, y, z).
-std::array<float, 3> ProjectedGravity(const std::array<float, 4>& quat_wxyz);
+// What the robot's state packet says, as the observation step wants it (proto/observation.h
+// MeasureStep turns it into the policy's numbers, the same function the simulator uses).
+obs::Measurement ToMeasurement(const RobotState& state);
 
 class RobotDaemon {
  public:

@@ -2,13 +2,14 @@
 #
 # morphd_library(<name> SOURCES ... [DEPS ...] [THIN])
 #   Defines target morphd_<name> with the ALIAS morphd::<name>; link it only through the alias.
-#   THIN marks a robot-side target that must never reach Simbody or the trainer.
+#   THIN marks a lean target (robot side, or the `morphd-server` binary) that must never reach
+#   Simbody or the trainer; morphd_check_thin_targets() fails the configure step if one does.
 # morphd_executable(<name> SOURCES ... [DEPS ...] [THIN])
 #   An executable that lands in build/bin/<name>.
 # morphd_test(<name> SOURCES ... [DEPS ...])
 #   A GoogleTest binary discovered into ctest (tests/ only).
 
-set(MORPHD_FORBIDDEN_IN_THIN SimTKcommon SimTKmath SimTKsimbody morphd_simbody morphd_trainer morphd_sim)
+set(MORPHD_FORBIDDEN_IN_THIN SimTKcommon SimTKmath SimTKsimbody morphd_simbody morphd_trainer)
 
 function(_morphd_common_flags target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
@@ -101,8 +102,9 @@ function(morphd_check_thin_targets)
     _morphd_link_closure(${t} closure)
     foreach(bad ${MORPHD_FORBIDDEN_IN_THIN})
       if(bad IN_LIST closure)
-        message(FATAL_ERROR "Thin robot-side target '${t}' links '${bad}': clients must link "
-                            "neither Simbody nor the trainer (see clients/README.md).")
+        message(FATAL_ERROR "Lean target '${t}' links '${bad}': the robot-side clients and the "
+                            "morphd-server binary link neither Simbody nor the trainer "
+                            "(see clients/README.md, server/README.md).")
       endif()
     endforeach()
   endforeach()

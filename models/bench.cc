@@ -19,6 +19,7 @@
 #include "models/kernels.h"
 #include "models/policy.h"
 #include "models/trainer.h"
+#include "proto/cli.pb.h"
 #include "proto/version.h"
 
 namespace morphd::models {
@@ -85,37 +86,23 @@ std::string Num(double v) {
 }  // namespace
 
 int RunPolicyBench(const std::vector<std::string>& args) {
-  std::string json_path;
-  bool quick = false;
-  bool train_only = false;
-  int profile_actions = 0;
-  int max_b = 256;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--help" || args[i] == "-h") {
-      std::printf(
-          "usage: morphd bench policy [--json FILE] [--quick] [--max-batch N] [--train-only]\n"
-          "  One 60-step DDPM action at B = 1 on one thread; throughput (actions/s, GFLOP/s) for\n"
-          "  B = 1..256; training samples/s at batch 4096 (--quick: 1024) on 1 and 2 threads.\n"
-          "  Beside each: the plain reference path and Eigen's matrix-product throughput for the\n"
-          "  same shapes in the same kernel set (MORPHD_KERNEL=generic|avx2|avx512 forces one).\n"
-          "  --profile-b1 N: only N B = 1 DDPM-60 actions, no output (for callgrind/cachegrind).\n");
-      return 0;
-    } else if (args[i] == "--json" && i + 1 < args.size()) {
-      json_path = args[++i];
-    } else if (args[i] == "--quick") {
-      quick = true;
-    } else if (args[i] == "--train-only") {
-      train_only = true;
-    } else if (args[i] == "--profile-b1" && i + 1 < args.size()) {
-      profile_actions = std::stoi(args[++i]);
-    } else if (args[i] == "--max-batch" && i + 1 < args.size()) {
-      max_b = std::stoi(args[++i]);
-    } else {
-      std::fprintf(stderr, "morphd bench policy: unknown argument '%s'\n", args[i].c_str());
-      return 2;
-    }
-  }
-  if (profile_actions > 0) {
+  const cli::VerbUsage usage{
+      "bench policy", "[--json FILE] [--quick] [--max_batch N] [--train_only] [--profile_b1 N]",
+      "  One 60-step DDPM action at B = 1 on one thread; throughput (actions/s, GFLOP/s) for\n"
+      "  B = 1..256; training samples/s at batch 4096 (--quick: 1024) on 1 and 2 threads.\n"
+      "  Beside each: the plain reference path and Eigen's matrix-product throughput for the\n"
+      "  same shapes in the same kernel set (MORPHD_KERNEL=generic|avx2|avx512 forces one).\n"
+      "  --profile_b1 N: only N B = 1 DDPM-60 actions, no output (for callgrind/cachegrind).\n"};
+  proto::BenchPolicyFlags flags;
+  if (auto rc = cli::ParseVerbArgs(usage, args, nullptr, &flags)) return *rc;
+  if (flags.max_batch() < 1 || flags.max_batch() > 4096)
+    return cli::UsageError(usage, "--max_batch must be 1..4096");
+  const std::string json_path = flags.json();
+  const bool quick = flags.quick();
+  const bool train_only = flags.train_only();
+  const int max_b = flags.max_batch();
+  if (flags.profile_b1() < 0) return cli::UsageError(usage, "--profile_b1 must be >= 0");
+  if (const int profile_actions = flags.profile_b1(); profile_actions > 0) {
     auto p = Policy::CreateRandom(proto::ModelArchitecture(), 1);
     Workspace w(*p, 1, 1);
     std::array<float, 12> a{};

@@ -15,30 +15,15 @@ namespace {
 
 int RunTrain(const std::vector<std::string>& args) {
   proto::TrainCommand cmd;
-  if (cli::WantsHelp(args)) {
-    std::printf(
-        "usage: morphd train (--data FILE | --synthetic N) --out MODEL [flags]\n"
-        "  Trains the MorphDLoco policy (DDPM, or --bc for the behaviour-cloning baseline) and\n"
-        "  writes a model file (models/model_file.h). --data reads an expert dataset file\n"
-        "  (proto/dataset_file.h, written by `morphd collect`). --synthetic N trains on N samples\n"
-        "  of a made-up function of the inputs (models/trainer.h SyntheticData): test data only,\n"
-        "  it does not make a walking policy. Progress (loss, samples/s, ETA) is logged.\n\n"
-        "flags:\n%s",
-        DescribeFlags(cmd).c_str());
-    return 0;
-  }
+  const cli::VerbUsage usage{
+      "train", "(--data FILE | --synthetic N) --out MODEL [flags]",
+      "  Trains the MorphDLoco policy (DDPM, or --bc for the behaviour-cloning baseline) and\n"
+      "  writes a model file (models/model_file.h). --data reads an expert dataset file\n"
+      "  (proto/dataset_file.h, written by `morphd collect`). --synthetic N trains on N samples\n"
+      "  of a made-up function of the inputs (models/trainer.h SyntheticData): test data only,\n"
+      "  it does not make a walking policy. Progress (loss, samples/s, ETA) is logged.\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &cmd)) return *rc;
   try {
-    // A --config file first, then the flags over it.
-    for (size_t i = 0; i + 1 < args.size(); ++i)
-      if (args[i] == "--config") LoadTextProtoFile(args[i + 1], &cmd);
-    for (const auto& a : args)
-      if (a.rfind("--config=", 0) == 0) LoadTextProtoFile(a.substr(9), &cmd);
-    const std::vector<std::string> rest = ApplyFlagOverrides(&cmd, args);
-    if (!rest.empty()) {
-      std::fprintf(stderr, "morphd train: unexpected argument '%s' (morphd train --help)\n",
-                   rest[0].c_str());
-      return 2;
-    }
     if (cmd.out().empty()) {
       std::fprintf(stderr, "morphd train: --out MODEL is required\n");
       return 2;

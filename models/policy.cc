@@ -176,6 +176,36 @@ std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitectur
 }
 
 int Policy::diffusion_steps() const { return schedule_.steps(); }
+
+std::optional<SamplerKind> SamplerFromName(std::string_view name) {
+  if (name == "ddpm") return SamplerKind::kDdpm;
+  if (name == "ddim") return SamplerKind::kDdim;
+  return std::nullopt;
+}
+
+const char* SamplerName(SamplerKind kind) { return kind == SamplerKind::kDdpm ? "ddpm" : "ddim"; }
+
+SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta) {
+  SampleOptions o;
+  o.kind = kind;
+  o.eta = eta;
+  const int k = policy.diffusion_steps();
+  if (kind == SamplerKind::kDdpm) {
+    o.steps = steps == 0 ? k : steps;
+    if (policy.is_diffusion() && o.steps != k)
+      throw std::invalid_argument("steps: ddpm runs the model's K = " + std::to_string(k) +
+                                  " steps, got " + std::to_string(steps) +
+                                  " (use sampler ddim for fewer)");
+  } else {
+    o.steps = steps == 0 ? std::min(10, k) : steps;
+    if (policy.is_diffusion() && (o.steps < 1 || o.steps > k))
+      throw std::invalid_argument("steps: ddim takes 1.." + std::to_string(k) + " steps, got " +
+                                  std::to_string(steps));
+  }
+  if (!(eta >= 0.f && eta <= 1.f))
+    throw std::invalid_argument("eta: must be in [0, 1], got " + std::to_string(eta));
+  return o;
+}
 bool Policy::is_diffusion() const { return packed_->L.diffusion; }
 std::string Policy::identity() const { return identity_; }
 const proto::ModelFile& Policy::meta() const { return meta_; }
@@ -308,16 +338,10 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
   const Layout& L = k.L;
   auto& w = ws.impl();
   const int K = p.diffusion_steps();
-  if (L.diffusion) {
-    if (opt.kind == SamplerKind::kDdpm && opt.steps != K)
-      throw std::invalid_argument("DDPM sampling needs steps == K (" + std::to_string(K) +
-                                  "), got " + std::to_string(opt.steps));
-    if (opt.kind == SamplerKind::kDdim && (opt.steps < 1 || opt.steps > K))
-      throw std::invalid_argument("DDIM steps must be in 1.." + std::to_string(K) + ", got " +
-                                  std::to_string(opt.steps));
-    if (!(opt.eta >= 0.f && opt.eta <= 1.f))
-      throw std::invalid_argument("DDIM eta must be in [0, 1]");
-  }
+  if (L.diffusion && opt.steps < 1)
+    throw std::invalid_argument("BeginRow: steps " + std::to_string(opt.steps) +
+                                " (resolve the options with ResolveSampleOptions)");
+  if (L.diffusion) ResolveSampleOptions(p, opt.kind, opt.steps, opt.eta);
   // Normalise the inputs: history, profile, command, gait.
   float* z = w.z_in.data();
   int o = 0;

@@ -1,6 +1,6 @@
 // The MorphDLoco policy at inference time: a loaded, immutable Policy (weights, schedule,
 // normalisation) and a mutable Workspace that holds up to max_rows in-flight samples.
-// The shared contract with server/ is /work/coord/POLICY_API.md.
+// server/scheduler.cc is its main user: BeginRow / StepRows / ShortenRow / ReadAction below.
 //
 // Thread-safety: a Policy is immutable after construction; its const methods and the free
 // functions below may be called from any thread on the same Policy. A Workspace is owned by
@@ -17,6 +17,8 @@
 #include <mutex>
 #include <span>
 #include <string>
+#include <optional>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -30,12 +32,26 @@ namespace morphd::models {
 
 enum class SamplerKind { kDdpm, kDdim };
 
+// The sampler names of every config and flag: "ddpm" and "ddim". nullopt for any other name.
+std::optional<SamplerKind> SamplerFromName(std::string_view name);
+const char* SamplerName(SamplerKind kind);
+
 struct SampleOptions {
   SamplerKind kind = SamplerKind::kDdpm;
   int steps = 60;       // DDPM: must equal the model's K (60). DDIM: 1..K.
   float eta = 0.f;      // DDIM stochasticity: 0 deterministic, 1 DDPM-like variance
   uint64_t seed = 0;    // every sample is reproducible from (input, options, seed)
 };
+
+class Policy;
+
+// The one rule for sampler options, used by the server, the evaluation and the Workspace:
+// `steps` 0 means the default (DDPM: the model's K; DDIM: 10, or K if smaller); DDPM runs exactly
+// K steps, DDIM 1..K; eta in [0, 1]. A BC policy ignores the options (one forward pass).
+// Returns the options with `steps` resolved; throws std::invalid_argument naming the option and
+// what is wrong ("steps: ddpm runs the model's K = 60 steps, got 10 (use sampler ddim for
+// fewer)"), for the caller to prefix ("scheduler.", "--").
+SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta);
 
 class Workspace;
 

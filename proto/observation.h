@@ -52,6 +52,30 @@ struct StepState {
   std::array<float, kNumJoints> joint_pos_rel{}; // rad, position minus default posture
 };
 
+// What a robot's sensors report at one tick, as both the simulator (sim/world) and a robot's
+// low-level link (clients/) give it.
+struct Measurement {
+  std::array<double, 4> quaternion{1, 0, 0, 0};  // trunk orientation in the world, (w, x, y, z), unit
+  std::array<double, kNumJoints> q{};            // joint angles, rad, joint order of proto/joints.h
+  std::array<double, kNumJoints> dq{};           // joint velocities, rad/s
+};
+
+// The robot state -> observation step: the one function the simulator (training data) and the
+// robot daemon (deployment) both call, so the policy sees the same numbers from both.
+// `default_q` is the robot's default posture (rad). Projected gravity is R^T (0, 0, -1) for the
+// trunk rotation R of the quaternion, computed without forming R.
+inline StepState MeasureStep(const Measurement& m, std::span<const double, kNumJoints> default_q) {
+  StepState s;
+  const double w = m.quaternion[0], x = m.quaternion[1], y = m.quaternion[2], z = m.quaternion[3];
+  s.gravity = {static_cast<float>(-2 * (x * z - w * y)), static_cast<float>(-2 * (y * z + w * x)),
+               static_cast<float>(-(1 - 2 * (x * x + y * y)))};
+  for (int j = 0; j < kNumJoints; ++j) {
+    s.joint_vel[j] = static_cast<float>(m.dq[j]);
+    s.joint_pos_rel[j] = static_cast<float>(m.q[j] - default_q[j]);
+  }
+  return s;
+}
+
 // Keeps the rolling 4-step history and the last two actions. Not thread-safe; one per robot.
 // Per tick: Push(state) -> Write(history) -> policy -> RecordAction(action).
 class HistoryBuilder {

@@ -50,6 +50,20 @@ std::pair<pb::Message*, const pb::FieldDescriptor*> Resolve(pb::Message* msg,
   }
 }
 
+// The field a dotted path names in messages of type `d`, or nullptr; creates nothing.
+const pb::FieldDescriptor* FindPath(const pb::Descriptor* d, std::string_view path) {
+  std::string_view rest = path;
+  while (d != nullptr) {
+    const size_t dot = rest.find('.');
+    const pb::FieldDescriptor* f = d->FindFieldByName(std::string(rest.substr(0, dot)));
+    if (f == nullptr || dot == std::string_view::npos) return f;
+    if (f->cpp_type() != pb::FieldDescriptor::CPPTYPE_MESSAGE || f->is_repeated()) return nullptr;
+    d = f->message_type();
+    rest = rest.substr(dot + 1);
+  }
+  return nullptr;
+}
+
 void CollectFlags(const pb::Descriptor* d, const std::string& prefix, std::ostringstream& os,
                   int depth) {
   if (depth > 8) return;
@@ -148,7 +162,15 @@ void SetFieldFromString(pb::Message* msg, std::string_view path, std::string_vie
   owner->MergeFrom(*scratch);
 }
 
-std::vector<std::string> ApplyFlagOverrides(pb::Message* msg, const std::vector<std::string>& args,
+std::string FlagName(std::string_view flag) {
+  std::string name(flag);
+  for (char& c : name)
+    if (c == '-') c = '_';
+  return name;
+}
+
+std::vector<std::string> ApplyFlagOverrides(const std::vector<pb::Message*>& msgs,
+                                            const std::vector<std::string>& args,
                                             const std::vector<std::string>& passthrough) {
   std::vector<std::string> rest;
   for (size_t i = 0; i < args.size(); ++i) {
@@ -167,13 +189,23 @@ std::vector<std::string> ApplyFlagOverrides(pb::Message* msg, const std::vector<
       value = name.substr(eq + 1);
       name = name.substr(0, eq);
     }
+    name = FlagName(name);
     bool pass = false;
-    for (const auto& p : passthrough) pass = pass || p == name;
+    for (const auto& p : passthrough) pass = pass || FlagName(p) == name;
     if (pass) {
       rest.push_back(a);
       continue;
     }
-    auto [owner, field] = Resolve(msg, name);
+    pb::Message* owner = nullptr;
+    const pb::FieldDescriptor* field = nullptr;
+    for (pb::Message* m : msgs) {
+      if (m == nullptr) continue;
+      field = FindPath(m->GetDescriptor(), name);
+      if (field != nullptr) {
+        owner = m;
+        break;
+      }
+    }
     if (field == nullptr) throw ConfigError("unknown flag --" + name + " (see --help)");
     if (!value) {
       if (field->cpp_type() == pb::FieldDescriptor::CPPTYPE_BOOL &&
@@ -185,9 +217,14 @@ std::vector<std::string> ApplyFlagOverrides(pb::Message* msg, const std::vector<
         throw ConfigError("flag --" + name + " needs a value");
       }
     }
-    SetFieldFromString(msg, name, *value);
+    SetFieldFromString(owner, name, *value);
   }
   return rest;
+}
+
+std::vector<std::string> ApplyFlagOverrides(pb::Message* msg, const std::vector<std::string>& args,
+                                            const std::vector<std::string>& passthrough) {
+  return ApplyFlagOverrides(std::vector<pb::Message*>{msg}, args, passthrough);
 }
 
 std::string DescribeFlags(const pb::Message& msg) {

@@ -38,8 +38,14 @@ void SetFieldFromString(google::protobuf::Message* msg, std::string_view path,
 
 // Consumes `--a.b=value`, `--a.b value` and bare `--flag` (bools) from `args` for every flag
 // that names a field of `msg`; returns the arguments it did not consume, in order. A flag that
-// names no field is an error unless it is in `passthrough` (flag names without dashes).
+// names no field is an error unless it is in `passthrough` (flag names without dashes). Dashes
+// in a flag's name read as underscores: `--max-batch` is `--max_batch`.
 std::vector<std::string> ApplyFlagOverrides(google::protobuf::Message* msg,
+                                            const std::vector<std::string>& args,
+                                            const std::vector<std::string>& passthrough = {});
+// The same over several messages: each flag sets the field of the first message that has it
+// (null entries are skipped).
+std::vector<std::string> ApplyFlagOverrides(const std::vector<google::protobuf::Message*>& msgs,
                                             const std::vector<std::string>& args,
                                             const std::vector<std::string>& passthrough = {});
 

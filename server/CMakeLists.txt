@@ -5,3 +5,11 @@ morphd_library(server
   DEPS morphd::models morphd::proto morphd::tls morphd::asio spdlog::spdlog PkgConfig::sodium
 )
 set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::server)
+
+# `morphd-server`: the production server alone (`morphd serve` without the simulator, the
+# experts or the trainer linked in). THIN: the configure step fails if it would link Simbody or
+# the trainer. deploy/morphd-server.service runs it.
+morphd_executable(morphd-server THIN
+  SOURCES morphd_server_main.cc
+  DEPS morphd::server
+)

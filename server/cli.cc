@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "proto/cli.pb.h"
 #include "proto/logging.h"
 #include "proto/textproto.h"
 #include "proto/tls.h"
@@ -44,65 +45,32 @@ std::string FindShippedModel() {
   return "";
 }
 
-std::string TakeFlag(std::vector<std::string>* args, const std::string& name) {
-  std::string value;
-  std::vector<std::string> rest;
-  for (size_t i = 0; i < args->size(); ++i) {
-    const std::string& a = (*args)[i];
-    if (a == "--" + name && i + 1 < args->size()) {
-      value = (*args)[++i];
-    } else if (a.rfind("--" + name + "=", 0) == 0) {
-      value = a.substr(name.size() + 3);
-    } else {
-      rest.push_back(a);
-    }
-  }
-  *args = rest;
-  return value;
-}
+}  // namespace
 
 int RunServe(const std::vector<std::string>& argv) {
   proto::ServeConfig config;
-  if (cli::WantsHelp(argv)) {
-    std::printf(
-        "usage: morphd serve [--config server.txtpb] [--port_file ports.json] [--check]\n"
-        "                    [--field=value ...]\n"
-        "  Serves the policy to robots: control plane on TCP, data plane on UDP, Prometheus\n"
-        "  metrics over HTTP (proto/README.md describes the protocol). SIGHUP reloads the model\n"
-        "  file without dropping sessions, and the TLS files (certificate, key, CA, CRL) and the\n"
-        "  allow list, ending sessions no longer allowed; SIGTERM drains (refuses new sessions,\n"
-        "  tells the open ones to move, answers them until they left or drain_timeout_ms), then\n"
-        "  exits; SIGINT shuts down at once (goodbye to every session, in-flight rows answered).\n"
-        "  The metrics port serves /metrics, /healthz (liveness) and /readyz (readiness).\n"
-        "  Beyond loopback it needs --tls.ca_file/cert_file/key_file and --allow_list\n"
-        "  (`morphd certs`, deploy/README.md), or --insecure_no_tls for development.\n"
-        "  --port_file writes {\"tcp\":..,\"udp\":..,\"metrics\":..} once listening.\n"
-        "  --check validates the config and the model, prints the effective config, exits.\n"
-        "  Example config: server/configs/default.txtpb.\n\n"
-        "flags (proto/server.proto ServeConfig):\n%s",
-        DescribeFlags(config).c_str());
-    return 0;
-  }
+  proto::ServeFlags flags;
+  const cli::VerbUsage usage{
+      "serve", "[--config server.txtpb] [--port_file ports.json] [--check] [--field=value ...]",
+      "  Serves the policy to robots: control plane on TCP, data plane on UDP, Prometheus\n"
+      "  metrics over HTTP (proto/README.md describes the protocol). SIGHUP reloads the model\n"
+      "  file without dropping sessions, and the TLS files (certificate, key, CA, CRL) and the\n"
+      "  allow list, ending sessions no longer allowed; SIGTERM drains (refuses new sessions,\n"
+      "  tells the open ones to move, answers them until they left or drain_timeout_ms), then\n"
+      "  exits; SIGINT shuts down at once (goodbye to every session, in-flight rows answered).\n"
+      "  The metrics port serves /metrics, /healthz (liveness) and /readyz (readiness).\n"
+      "  Beyond loopback it needs --tls.ca_file/cert_file/key_file and --allow_list\n"
+      "  (`morphd certs`, deploy/README.md), or --insecure_no_tls for development.\n"
+      "  Example config: server/configs/default.txtpb. `morphd-server` is the same verb as its\n"
+      "  own binary (without the simulator or the trainer).\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, argv, &config, &flags)) return *rc;
   auto logger = log::Get("server");
-  std::vector<std::string> args = argv;
-  std::string port_file;
-  bool check = false;
+  const std::string port_file = flags.port_file();
+  const bool check = flags.check();
   try {
-    const std::string config_path = TakeFlag(&args, "config");
-    port_file = TakeFlag(&args, "port_file");
-    for (auto it = args.begin(); it != args.end(); ++it)
-      if (*it == "--check") {
-        check = true;
-        args.erase(it);
-        break;
-      }
-    if (!config_path.empty()) LoadTextProtoFile(config_path, &config);
-    const auto rest = ApplyFlagOverrides(&config, args);
-    if (!rest.empty()) throw ConfigError("unexpected argument '" + rest.front() + "'");
     log::Setup(config.log());
   } catch (const ConfigError& e) {
-    std::fprintf(stderr, "morphd serve: %s\n", e.what());
-    return 2;
+    return cli::UsageError(usage, e.what());
   }
   if (check) {  // validate config + model, print the effective config, serve nothing
     try {
@@ -110,7 +78,7 @@ int RunServe(const std::vector<std::string>& argv) {
       auto policy = LoadServePolicy(config, &path);
       const auto o = ResolveSampleOptions(config.scheduler(), *policy);
       std::printf("%s# model %s, %s %d steps\nconfig ok\n", ToTextProto(config).c_str(),
-                  policy->identity().c_str(), o.kind == models::SamplerKind::kDdpm ? "ddpm" : "ddim",
+                  policy->identity().c_str(), models::SamplerName(o.kind),
                   o.steps);
       return 0;
     } catch (const std::exception& e) {
@@ -177,10 +145,13 @@ int RunServe(const std::vector<std::string>& argv) {
   return 0;
 }
 
+namespace {
+
 // `morphd certs`: a development fleet CA and its certificates, with the library the tests use.
 int RunCerts(const std::vector<std::string>& argv) {
-  const char* usage =
-      "usage: morphd certs ca     --dir D [--name \"morphd fleet CA\"] [--days 3650]\n"
+  const cli::VerbUsage usage{
+      "certs", "ca|issue|revoke --dir D [flags]",
+      "       morphd certs ca     --dir D [--name \"morphd fleet CA\"] [--days 3650]\n"
       "       morphd certs issue  --dir D --name CN --role server|robot [--san ip,dns,...]\n"
       "                           [--days 365]\n"
       "       morphd certs revoke --dir D --cert FILE [--days 30]\n"
@@ -190,32 +161,27 @@ int RunCerts(const std::vector<std::string>& argv) {
       "      addresses robots connect to (--san), a robot's CN is its identity on the allow list.\n"
       "  revoke: adds FILE to D/revoked.pem and rewrites D/crl.pem; then copy it to the\n"
       "      servers' tls.crl_file and send them SIGHUP.\n"
-      "  Development CA only: for a fleet, keep the CA key on an offline machine.\n";
-  if (argv.empty() || cli::WantsHelp(argv)) {
-    std::printf("%s", usage);
-    return argv.empty() ? 2 : 0;
+      "  Development CA only: for a fleet, keep the CA key on an offline machine.\n"};
+  proto::CertsFlags flags;
+  if (argv.empty() || argv[0].rfind("--", 0) == 0) {
+    if (cli::WantsHelp(argv)) return *cli::ParseVerbArgs(usage, argv, nullptr, &flags);
+    return cli::UsageError(usage, "name a command first: ca, issue or revoke (see --help)");
   }
-  std::vector<std::string> args(argv.begin() + 1, argv.end());
   const std::string what = argv[0];
+  if (auto rc = cli::ParseVerbArgs(usage, {argv.begin() + 1, argv.end()}, nullptr, &flags))
+    return *rc;
+  const std::string dir = flags.dir(), name = flags.name(), role = flags.role(),
+                    san = flags.san(), cert = flags.cert();
   try {
-    const std::string dir = TakeFlag(&args, "dir");
-    const std::string name = TakeFlag(&args, "name");
-    const std::string role = TakeFlag(&args, "role");
-    const std::string san = TakeFlag(&args, "san");
-    const std::string cert = TakeFlag(&args, "cert");
-    const std::string days_s = TakeFlag(&args, "days");
-    if (!args.empty()) throw ConfigError("unexpected argument '" + args.front() + "'");
     if (dir.empty()) throw ConfigError("--dir is needed");
     fs::create_directories(dir);
     const auto in = [&](const std::string& f) { return (fs::path(dir) / f).string(); };
     const auto ca = [&] {
       return tls::KeyPair{tls::ReadFile(in("ca.key"), "CA key"), tls::ReadFile(in("ca.pem"), "CA certificate")};
     };
-    int days = 0;
-    if (!days_s.empty()) {
-      days = std::atoi(days_s.c_str());
-      if (days < 1 || days > 36500) throw ConfigError("--days must be in [1, 36500], got '" + days_s + "'");
-    }
+    const int days = flags.days();  // 0 = the command's default
+    if (days < 0 || days > 36500)
+      throw ConfigError("--days must be in [1, 36500], got " + std::to_string(days));
     if (what == "ca") {
       if (fs::exists(in("ca.key"))) throw ConfigError(in("ca.key") + " exists already: not overwritten");
       const auto k = tls::MakeCa(name.empty() ? "morphd fleet CA" : name, days ? days : 3650);

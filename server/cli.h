@@ -13,6 +13,10 @@ namespace morphd::server {
 
 std::vector<cli::Verb> ServerVerbs();
 
+// `morphd serve ARGS` (and `morphd-server ARGS`): parses the flags, serves until SIGINT/SIGTERM.
+// Returns the process exit code (0 ok, 1 failure, 2 bad usage).
+int RunServe(const std::vector<std::string>& args);
+
 // The policy `serve` uses for `config`: the model file it names; else the shipped model under
 // models/policies/ (looked for beside the working directory and the binary); else a random,
 // untrained policy (logged plainly as such). `path` receives the file used ("" = random).

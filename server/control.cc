@@ -314,7 +314,7 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   info->set_udp_port(core_->udp_port);
   info->set_protocol_version(wire::kProtocolVersion);
   info->set_diffusion_steps(static_cast<uint32_t>(opts.steps));
-  info->set_sampler(opts.kind == models::SamplerKind::kDdpm ? "ddpm" : "ddim");
+  info->set_sampler(models::SamplerName(opts.kind));
   info->set_heartbeat_interval_ms(static_cast<uint32_t>(cfg.heartbeat_interval_ms()));
   info->set_session_timeout_ms(static_cast<uint32_t>(cfg.session_timeout_ms()));
   info->set_server_time_us(NowUs());

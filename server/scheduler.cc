@@ -22,27 +22,14 @@ uint32_t UsU32(Clock::duration d) {
 
 models::SampleOptions ResolveSampleOptions(const proto::SchedulerConfig& c,
                                            const models::Policy& policy) {
-  models::SampleOptions o;
-  const int k = policy.diffusion_steps();
-  o.eta = c.eta();
-  if (c.sampler() == "ddpm") {
-    o.kind = models::SamplerKind::kDdpm;
-    o.steps = c.steps() == 0 ? k : c.steps();
-    if (o.steps != k)
-      throw ConfigError("scheduler.steps: ddpm takes the model's K = " + std::to_string(k) +
-                        " steps, got " + std::to_string(c.steps()) + " (use sampler ddim)");
-  } else if (c.sampler() == "ddim") {
-    o.kind = models::SamplerKind::kDdim;
-    o.steps = c.steps() == 0 ? std::min(10, k) : c.steps();
-    if (o.steps < 1 || o.steps > k)
-      throw ConfigError("scheduler.steps: ddim takes 1.." + std::to_string(k) + " steps, got " +
-                        std::to_string(c.steps()));
-  } else {
+  const auto kind = models::SamplerFromName(c.sampler());
+  if (!kind)
     throw ConfigError("scheduler.sampler must be 'ddpm' or 'ddim', got '" + c.sampler() + "'");
+  try {
+    return models::ResolveSampleOptions(policy, *kind, c.steps(), c.eta());
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(std::string("scheduler.") + e.what());
   }
-  if (!(c.eta() >= 0.f && c.eta() <= 1.f))
-    throw ConfigError("scheduler.eta must be in [0, 1], got " + std::to_string(c.eta()));
-  return o;
 }
 
 Scheduler::Scheduler(const proto::SchedulerConfig& config,

@@ -1,18 +1,8 @@
-# The simulated world and everything that runs on it; the top of the dependency graph.
-# Sub-folders (world/, experts/, farm/, ...) each define their libraries and append what the
-# `morphd` CLI needs to the global property MORPHD_CLI_LIBS
-# (set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::x)). models/, server/ and clients/
-# do the same for their verbs.
-foreach(sub world experts farm eval bridge)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
+# The simulated world and everything that runs on it: Simbody robots and terrains (world/), the
+# expert controllers and the dataset collector (experts/), evaluation (eval/), the farm of
+# simulated robots through the real daemon (farm/) and simulated robots behind their real
+# wires (bridge/). Each sub-folder defines its libraries and appends the library holding its
+# verbs to MORPHD_CLI_LIBS; the `morphd` binary itself lives in app/.
+foreach(sub world eval experts farm bridge)
+  add_subdirectory(${sub})
 endforeach()
-
-# The `morphd` CLI lives here because it is the one binary that may see every module.
-get_property(_cli_libs GLOBAL PROPERTY MORPHD_CLI_LIBS)
-morphd_executable(morphd
-  SOURCES cli/main.cc cli/verbs.cc cli/demo.cc
-  DEPS morphd::proto Eigen3::Eigen ${_cli_libs}
-       morphd::server morphd::farm_loadgen morphd::sim_world morphd::eval morphd::experts
-)

@@ -20,12 +20,12 @@ set_tests_properties(cli.help PROPERTIES PASS_REGULAR_EXPRESSION "verbs:.*versio
 add_test(NAME cli.unknown_verb COMMAND morphd no-such-verb)
 set_tests_properties(cli.unknown_verb PROPERTIES PASS_REGULAR_EXPRESSION "unknown verb .no-such-verb.")
 
-# The build refuses a thin client target that would link Simbody.
+# The build refuses a lean target (robot side or morphd-server) that would link Simbody.
 add_test(NAME build.thin_targets_refuse_simbody
   COMMAND ${CMAKE_COMMAND} -S ${PROJECT_SOURCE_DIR} -B ${PROJECT_BINARY_DIR}/thin_probe
           -G ${CMAKE_GENERATOR} -DMORPHD_THIN_PROBE=ON -DMORPHD_BUILD_TESTS=OFF)
 set_tests_properties(build.thin_targets_refuse_simbody PROPERTIES
-  PASS_REGULAR_EXPRESSION "Thin robot-side target 'morphd_thin_probe' links")
+  PASS_REGULAR_EXPRESSION "Lean target 'morphd_thin_probe' links")
 
 # The README's main job, shortened: every stage runs and the demo ends cleanly.
 add_test(NAME cli.demo_short COMMAND morphd demo --walk_seconds 1 --serve_robots 3 --serve_seconds 1)

@@ -42,6 +42,9 @@ class Controller {
   // false = the description's. Asked after every Act; the runner applies changes before the
   // world steps.
   virtual bool PdGains(JointArray* kp, JointArray* kd) const { return false; }
+  // RMS (rad, over ticks and joints) of a learner's action against a shadow labeller since the
+  // last Reset, for controllers that measure one (sim/eval/labelled_execution.h).
+  virtual std::optional<double> action_error_rms() const { return std::nullopt; }
 };
 
 }  // namespace morphd::eval

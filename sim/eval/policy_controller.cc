@@ -9,8 +9,7 @@
 namespace morphd::eval {
 
 models::SamplerKind SamplerFromName(const std::string& name) {
-  if (name == "ddpm") return models::SamplerKind::kDdpm;
-  if (name == "ddim") return models::SamplerKind::kDdim;
+  if (const auto kind = models::SamplerFromName(name)) return *kind;
   throw ConfigError("--sampler: unknown sampler '" + name + "' (known: ddpm, ddim)");
 }
 
@@ -18,19 +17,11 @@ namespace {
 
 models::SampleOptions CheckedOptions(const models::Policy& policy,
                                      const PolicyControllerOptions& o) {
-  models::SampleOptions s;
-  s.kind = o.sampler;
-  s.eta = o.eta;
-  const int k = policy.diffusion_steps();
-  s.steps = o.steps == 0 ? k : o.steps;
-  if (!policy.is_diffusion()) return s;  // BC: one forward pass, the options are ignored
-  if (s.kind == models::SamplerKind::kDdpm && s.steps != k)
-    throw ConfigError("--steps " + std::to_string(s.steps) + ": DDPM runs the model's " +
-                      std::to_string(k) + " steps (use --sampler ddim for fewer)");
-  if (s.steps < 1 || s.steps > k)
-    throw ConfigError("--steps " + std::to_string(s.steps) + " outside 1.." + std::to_string(k));
-  if (!(s.eta >= 0.f && s.eta <= 1.f)) throw ConfigError("--eta must be in [0, 1]");
-  return s;
+  try {
+    return models::ResolveSampleOptions(policy, o.sampler, o.steps, o.eta);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(std::string("--") + e.what());
+  }
 }
 
 }  // namespace
@@ -55,9 +46,7 @@ PolicyController::PolicyController(std::shared_ptr<const models::Policy> policy,
 
 std::string PolicyController::name() const {
   if (!policy_->is_diffusion()) return "bc";
-  return options_.kind == models::SamplerKind::kDdpm
-             ? "ddpm" + std::to_string(options_.steps)
-             : "ddim" + std::to_string(options_.steps);
+  return models::SamplerName(options_.kind) + std::to_string(options_.steps);
 }
 
 void PolicyController::Reset(const sim::EpisodeConfig& config, const sim::SensorReading&) {

@@ -94,6 +94,7 @@ EpisodeResult RunEpisode(sim::World& world, Controller& controller, const Episod
     reading = world.Step(action);
   }
   result.n_ticks = static_cast<int>(ticks.size());
+  if (const auto e = controller.action_error_rms()) result.action_rms = *e;
   result.metrics = ComputeMetrics(ticks, spec.metrics);
   if (spec.keep_ticks) result.ticks = std::move(ticks);
   result.wall_s =

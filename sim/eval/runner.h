@@ -36,6 +36,7 @@ struct EpisodeResult {
   std::string fall_reason;
   double wall_s = 0;                    // s of wall-clock time the episode took
   int n_ticks = 0;
+  double action_rms = -1;               // Controller::action_error_rms() at the end, -1 if none
 };
 
 // Called at each tick after the controller acted, before the world steps: the reading the action

@@ -145,6 +145,8 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
       ep.fall_reason = r.fall_reason;
       ep.mean_velocity = m.mean_velocity[cell.axis];
       ep.gait_match = m.gait_match;
+      ep.action_rms = r.action_rms;
+      if (r.action_rms >= 0) cell.action_rms = std::max(0.0, cell.action_rms) + r.action_rms / runs.size();
       cell.episodes.push_back(ep);
       cell.survived += m.survived;
       cell.mean_velocity += m.mean_velocity[cell.axis] / runs.size();
@@ -182,17 +184,19 @@ std::string TableText(const TableResult& t, const proto::EvalConfig& config) {
       "pass = 100 % survival, |mean - command| <= {} and gait match >= {}\n\n",
       config.controller(), config.seeds(), config.duration(), config.randomize() ? "on" : "off",
       kVelocityTolerance, kMatchBar);
-  o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7}  {}\n",
+  const bool act = config.action_error();
+  o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7}{}  {}\n",
                    "robot", "gait", "case", "axis", "cmd", "survive", "mean", "err", "rms",
-                   "match", "slip", "settle", "result");
+                   "match", "slip", "settle", act ? fmt::format(" {:>7}", "act_rms") : "", "result");
   const char* axes[3] = {"vx", "vy", "wz"};
   int passed = 0;
   for (const auto& c : t.cells) {
-    o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7.2f} {:>5}/{:<2} {:>8.3f} {:>+7.3f} {:>7.3f} {:>7.3f} {:>7.3f} {:>7}  {}\n",
+    o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7.2f} {:>5}/{:<2} {:>8.3f} {:>+7.3f} {:>7.3f} {:>7.3f} {:>7.3f} {:>7}{}  {}\n",
                      c.robot, c.gait, c.case_name + (c.case_name == "slope" ? fmt::format("{:.0f}", c.slope_deg) : ""),
                      axes[c.axis], c.command, c.survived, c.seeds, c.mean_velocity, c.mean_error,
                      c.rms_error, c.gait_match, c.foot_slip,
                      c.settle_cycles < 0 ? std::string("-") : fmt::format("{:.2f}", c.settle_cycles),
+                     act ? fmt::format(" {:>7.4f}", c.action_rms) : "",
                      c.pass ? "pass" : "FAIL: " + c.why);
     passed += c.pass;
   }
@@ -217,21 +221,22 @@ std::string TableJson(const TableResult& t, const proto::EvalConfig& config) {
         "    {{\"robot\": \"{}\", \"gait\": \"{}\", \"case\": \"{}\", \"axis\": {}, \"command\": {}, "
         "\"slope_deg\": {}, \"seeds\": {}, \"survived\": {}, \"mean_velocity\": {}, "
         "\"mean_error\": {}, \"worst_error\": {}, \"rms_error\": {}, \"gait_match\": {}, "
-        "\"gait_match_min\": {}, \"foot_slip\": {}, \"settle_cycles\": {}, \"pass\": {}, "
-        "\"why\": \"{}\",\n     \"episodes\": [",
+        "\"gait_match_min\": {}, \"foot_slip\": {}, \"settle_cycles\": {}, \"action_rms\": {}, "
+        "\"pass\": {}, \"why\": \"{}\",\n     \"episodes\": [",
         c.robot, c.gait, c.case_name, c.axis, num(c.command), num(c.slope_deg), c.seeds,
         c.survived, num(c.mean_velocity), num(c.mean_error), num(c.worst_error), num(c.rms_error),
         num(c.gait_match), num(c.gait_match_min), num(c.foot_slip), num(c.settle_cycles),
-        c.pass ? "true" : "false", c.why);
+        c.action_rms < 0 ? std::string("null") : num(c.action_rms), c.pass ? "true" : "false", c.why);
     for (size_t e = 0; e < c.episodes.size(); ++e) {
       const auto& ep = c.episodes[e];
       o += fmt::format(
           "{}\n      {{\"seed\": {}, \"ground_friction\": {}, \"joint_friction\": {}, "
           "\"added_base_mass\": {}, \"survived\": {}, \"fall\": \"{}\", \"mean_velocity\": {}, "
-          "\"gait_match\": {}}}",
+          "\"gait_match\": {}, \"action_rms\": {}}}",
           e ? "," : "", ep.seed, num(ep.ground_friction), num(ep.joint_friction),
           num(ep.added_base_mass), ep.survived ? "true" : "false", ep.fall_reason,
-          num(ep.mean_velocity), num(ep.gait_match));
+          num(ep.mean_velocity), num(ep.gait_match),
+          ep.action_rms < 0 ? std::string("null") : num(ep.action_rms));
     }
     o += fmt::format("]}}{}\n", i + 1 < t.cells.size() ? "," : "");
   }

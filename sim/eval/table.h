@@ -31,6 +31,7 @@ struct EpisodeSummary {
   std::string fall_reason;      // empty when it survived
   double mean_velocity = 0;     // steady-part mean on the cell's axis
   double gait_match = 0;
+  double action_rms = -1;       // rad, --action_error only
 };
 
 struct CellResult {
@@ -47,6 +48,8 @@ struct CellResult {
   double gait_match_min = 0;   // worst seed
   double foot_slip = 0;        // m/s, mean over seeds
   double settle_cycles = -1;   // transition case: mean over seeds and changes
+  double action_rms = -1;      // --action_error: mean over seeds of the policy's RMS action
+                               // error against the shadow expert (rad); -1 when not measured
   double wall_s = 0;           // s of worker time in this cell
   bool pass = false;           // 100 % survival, |mean error| <= tolerance, match >= 0.85
   std::string why;             // what failed, when !pass

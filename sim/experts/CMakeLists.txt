@@ -5,14 +5,13 @@ morphd_library(expert_model
   SOURCES leg_kinematics.cc gait_clock.cc
   DEPS morphd::proto Eigen3::Eigen
 )
-if(TARGET morphd_sim_world)
-  morphd_library(experts
-    SOURCES expert_controller.cc
-    DEPS morphd::expert_model morphd::eval morphd::proto Eigen3::Eigen
-  )
-  morphd_library(collector
-    SOURCES collector.cc cli.cc
-    DEPS morphd::experts morphd::eval morphd::dataset morphd::sim_world Threads::Threads
-  )
-  set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::collector)
-endif()
+morphd_library(experts
+  SOURCES expert_controller.cc
+  DEPS morphd::expert_model morphd::eval morphd::proto Eigen3::Eigen
+)
+morphd_library(collector
+  SOURCES collector.cc cli.cc
+  DEPS morphd::experts morphd::eval morphd::eval_policy morphd::dataset morphd::sim_world
+       Threads::Threads
+)
+set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::collector)

@@ -34,27 +34,10 @@ void Bar(uint64_t done, uint64_t wanted, double elapsed) {
 
 int RunCollect(const std::vector<std::string>& args) {
   proto::CollectConfig config;
-  if (cli::WantsHelp(args)) {
-    std::printf("usage: morphd collect [--config file.txtpb] [--flags]\n  Runs expert episodes in "
-                "parallel and writes (or resumes) a dataset file (proto/dataset_file.h).\n\n"
-                "flags:\n%s", DescribeFlags(config).c_str());
-    return 0;
-  }
-  try {
-    std::vector<std::string> rest;
-    for (size_t i = 0; i < args.size(); ++i) {
-      if (args[i] == "--config" && i + 1 < args.size()) LoadTextProtoFile(args[++i], &config);
-      else rest.push_back(args[i]);
-    }
-    const auto left = ApplyFlagOverrides(&config, rest);
-    if (!left.empty()) {
-      std::fprintf(stderr, "morphd collect: unexpected argument '%s'\n", left[0].c_str());
-      return 2;
-    }
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "morphd collect: %s\n", e.what());
-    return 2;
-  }
+  const cli::VerbUsage usage{"collect", "[--config file.txtpb] [flags]",
+                             "  Runs expert episodes in parallel and writes (or resumes) a dataset "
+                             "file\n  (proto/dataset_file.h).\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &config)) return *rc;
   try {
     const bool bar = config.progress() && isatty(fileno(stderr));
     uint64_t last_print = 0;

@@ -15,6 +15,8 @@
 #include "proto/dataset_file.h"
 #include "proto/logging.h"
 #include "proto/textproto.h"
+#include "sim/eval/labelled_execution.h"
+#include "sim/eval/policy_controller.h"
 #include "sim/eval/runner.h"
 #include "sim/experts/expert_controller.h"
 #include "sim/world/world.h"
@@ -104,7 +106,12 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
        << config.samples() << " samples/robot, episodes " << config.episode_s()
        << " s, flat fraction " << config.flat_fraction() << ", slopes 0-" << config.max_slope()
        << " deg, randomize " << (config.randomize() ? "on" : "off")
-       << (expert_config.description_gains() ? ", description gains" : "");
+       << (expert_config.description_gains() ? ", description gains" : "")
+       << (config.action_noise() > 0 ? fmt::format(", action noise {} rad", config.action_noise()) : "")
+       << (config.hold_probability() > 0 ? fmt::format(", holds {}", config.hold_probability()) : "")
+       << (config.learner_model().empty() ? ""
+                                          : fmt::format(", DAgger {} x {}", config.learner_fraction(),
+                                                        config.learner_model()));
   dataset::Writer writer(config.out(), dataset::Writer::Mode::kCreateOrAppend, desc.str(),
                          config.chunk_samples());
   CollectStats stats;
@@ -126,10 +133,36 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
   std::exception_ptr failure;
   const int ticks_per_episode = static_cast<int>(std::lround(config.episode_s() / 0.02));
 
+  // What the world executes while the expert labels: DART noise, held ticks, DAgger.
+  eval::ExecutionOptions exec;
+  exec.noise_std = config.action_noise();
+  exec.hold_probability = config.hold_probability();
+  exec.learner_fraction = config.learner_model().empty() ? 0.0 : config.learner_fraction();
+  exec.seed = config.seed();
+  std::shared_ptr<const models::Policy> learner;
+  eval::PolicyControllerOptions learner_options;
+  if (!config.learner_model().empty()) {
+    learner_options.model_path = config.learner_model();
+    learner_options.sampler = eval::SamplerFromName(config.learner_sampler());
+    learner_options.steps = config.learner_steps();
+    learner = eval::LoadPolicyForEval(learner_options);
+    log->info("DAgger: {} of the ticks execute {} ({} {} steps), the expert labels every tick",
+              config.learner_fraction(), learner->identity(), config.learner_sampler(),
+              config.learner_steps());
+  }
+  // Validates the options once, before any worker starts.
+  eval::LabelledExecution(std::make_unique<ExpertController>(expert_config),
+                          learner ? std::make_unique<eval::PolicyController>(learner, learner_options)
+                                  : nullptr,
+                          exec);
+
   auto worker = [&](int id) {
     try {
       std::unique_ptr<sim::World> world;
-      ExpertController expert(expert_config);
+      eval::LabelledExecution expert(
+          std::make_unique<ExpertController>(expert_config),
+          learner ? std::make_unique<eval::PolicyController>(learner, learner_options) : nullptr,
+          exec);
       while (true) {
         // Pick the cell that most needs samples.
         Cell* cell = nullptr;
@@ -178,10 +211,10 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
         const eval::EpisodeResult res = eval::RunEpisode(
             *world, expert, spec,
             [&](const sim::SensorReading&, const obs::PolicyInput& in, const eval::Command&,
-                const obs::Action& a, int step) {
+                const obs::Action&, int step) {
               dataset::Sample s;
               s.input = in;
-              s.action = a;
+              s.action = expert.label();  // the clean expert action, whatever was executed
               s.robot = cell->robot;
               s.robot_index = cell->robot_index;
               s.gait = static_cast<uint32_t>(cell->gait);

@@ -14,7 +14,7 @@ namespace {
 constexpr double kGravity = 9.81;
 
 // The shipped tuning. Lengths are fractions of the leg length L (Go1 0.426 m, Stoch 4 0.644 m,
-// Stoch 5 0.70 m). Starting points from the prototype in /work/shared/REFERENCE.md.
+// Stoch 5 0.70 m). Starting points from ../shared/REFERENCE.md.
 constexpr const char* kDefaultConfig = R"pb(
   defaults {
     frequency: 3.0 swing_height: 0.16 push: 0.0 push_start: 0.5 kp_scale: 1.0

@@ -352,7 +352,7 @@ class InProcessServer {
     policy_ = server::LoadServePolicy(config_, &path);
     trained_ = !path.empty();
     const auto o = server::ResolveSampleOptions(config_.scheduler(), *policy_);
-    sampler_ = (o.kind == models::SamplerKind::kDdpm ? "ddpm" : "ddim") + std::to_string(o.steps);
+    sampler_ = models::SamplerName(o.kind) + std::to_string(o.steps);
     server_ = std::make_unique<server::Server>(config_, policy_);
     server_->Start();
     // Restarts come back on the same ports, so robots reconnect to the address they know.

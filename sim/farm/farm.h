@@ -36,9 +36,11 @@
 
 #include "proto/farm.pb.h"
 #include "sim/eval/metrics.h"
-#include "sim/farm/latency_histogram.h"
+#include "loadgen/latency_histogram.h"
 
 namespace morphd::farm {
+
+using loadgen::LatencyHistogram;
 
 struct FarmRobotReport {
   std::string name;                  // "go1#0"

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "proto/cli.pb.h"
 #include "proto/cli.h"
 #include "proto/farm.pb.h"
 #include "proto/logging.h"
@@ -25,43 +26,30 @@ bool WriteFile(const std::string& path, const std::string& text) {
 
 int RunFarmVerb(const std::vector<std::string>& argv) {
   proto::FarmConfig config;
-  if (cli::WantsHelp(argv)) {
-    std::printf(
-        "usage: morphd farm [--config farm.txtpb] [--check] [--robots go1=4,stoch4=2,stoch5=2]\n"
-        "       [--clock realtime|lockstep] [--duration_s 10] [--faults.loss 0.2]\n"
-        "       [--faults.restart_at_s 4] [--json out.json] [--plots PREFIX] [--dotted.flags]\n"
-        "  Simulated Go1 / Stoch 4 / Stoch 5 robots, each through the real robot daemon (safety\n"
-        "  watchdog, observation history, its own session and UDP socket), against a policy\n"
-        "  server run in this process (default; restartable with --faults.restart_at_s) or at\n"
-        "  --serve=false --host H --tcp_port P. Reports per robot and overall: round trip\n"
-        "  p50/p90/p99/p99.9/max from the tick's intended time, sent = answered + late + lost,\n"
-        "  watchdog holds / crouches / resumes, velocity tracking, gait match, falls. realtime:\n"
-        "  worlds step on the wall clock; lockstep: each world waits for its robot's answer\n"
-        "  (independent of the machine's speed, for CI). The in-process server binds\n"
-        "  127.0.0.1 on free ports unless --server.* says otherwise. --check validates the\n"
-        "  config, prints it and exits. Example config: sim/farm/configs/mixed.txtpb.\n\n%s",
-        DescribeFlags(config).c_str());
-    return 0;
-  }
-  std::vector<std::string> args;
-  std::string config_path;
-  bool check = false;
-  for (size_t i = 0; i < argv.size(); ++i) {
-    if (argv[i] == "--check") check = true;
-    else if (argv[i] == "--config" && i + 1 < argv.size()) config_path = argv[++i];
-    else if (argv[i].rfind("--config=", 0) == 0) config_path = argv[i].substr(9);
-    else args.push_back(argv[i]);
-  }
+  proto::FarmFlags flags;
+  const cli::VerbUsage usage{
+      "farm",
+      "[--config farm.txtpb] [--check] [--robots go1=4,stoch4=2,stoch5=2]\n"
+      "       [--clock realtime|lockstep] [--duration_s 10] [--faults.loss 0.2]\n"
+      "       [--faults.restart_at_s 4] [--json out.json] [--plots PREFIX] [--dotted.flags]",
+      "  Simulated Go1 / Stoch 4 / Stoch 5 robots, each through the real robot daemon (safety\n"
+      "  watchdog, observation history, its own session and UDP socket), against a policy\n"
+      "  server run in this process (default; restartable with --faults.restart_at_s) or at\n"
+      "  --serve=false --host H --tcp_port P. Reports per robot and overall: round trip\n"
+      "  p50/p90/p99/p99.9/max from the tick's intended time, sent = answered + late + lost,\n"
+      "  watchdog holds / crouches / resumes, velocity tracking, gait match, falls. realtime:\n"
+      "  worlds step on the wall clock; lockstep: each world waits for its robot's answer\n"
+      "  (independent of the machine's speed, for CI). The in-process server binds\n"
+      "  127.0.0.1 on free ports unless --server.* says otherwise. --check validates the\n"
+      "  config, prints it and exits. Example config: sim/farm/configs/mixed.txtpb.\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, argv, &config, &flags)) return *rc;
+  const bool check = flags.check();
   try {
-    if (!config_path.empty()) LoadTextProtoFile(config_path, &config);
-    const auto rest = ApplyFlagOverrides(&config, args);
-    if (!rest.empty()) throw ConfigError("unexpected argument '" + rest.front() + "' (see --help)");
     if (!config.log().has_level()) config.mutable_log()->set_level("warn");
     log::Setup(config.log());
     ValidateFarmConfig(config);
   } catch (const ConfigError& e) {
-    std::fprintf(stderr, "morphd farm: %s\n", e.what());
-    return 2;
+    return cli::UsageError(usage, e.what());
   }
   if (check) {
     std::printf("%sconfig ok\n", ToTextProto(config).c_str());
@@ -92,6 +80,11 @@ int RunFarmVerb(const std::vector<std::string>& argv) {
     }
   }
   return ok ? 0 : 1;
+}
+
+std::vector<cli::Verb> FarmVerbs() {
+  return {{"farm", "simulated robots through the real daemon against a server (latency, faults)",
+           RunFarmVerb}};
 }
 
 }  // namespace morphd::farm

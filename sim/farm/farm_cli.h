@@ -5,8 +5,13 @@
 #include <string>
 #include <vector>
 
+#include "proto/cli.h"
+
 namespace morphd::farm {
 
 int RunFarmVerb(const std::vector<std::string>& args);
+
+// The `farm` verb, for app/verbs.cc.
+std::vector<cli::Verb> FarmVerbs();
 
 }  // namespace morphd::farm

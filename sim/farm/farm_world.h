@@ -2,9 +2,10 @@
 // a sim::World stepped in inner steps of `step_s` with the PD targets and gains of the daemon's
 // latest joint command, as sim/bridge's SimRobot applies a decoded command packet.
 //
-// Kept in its own library, apart from the server code: the server's targets compile with AVX,
-// which changes the alignment of Eigen's 32-byte types (Quaterniond in sim::SensorReading), so
-// no translation unit that sees both may pass a SensorReading across. This header shows none.
+// Kept in its own library, apart from the server code, and shows no Eigen type: the build now
+// compiles every file with the same instruction set (top-level CMakeLists.txt), so the rule it
+// was written for (no SensorReading across AVX and non-AVX files) no longer bites, but the
+// farm's code stays free of the simulator's types all the same.
 //
 // Thread-safety: ReadState/WriteCommand (the daemon's thread) and Step (the world's thread) may
 // run concurrently; FillTick and the accessors are safe from any thread.

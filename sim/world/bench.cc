@@ -116,26 +116,15 @@ double LoadAverage() {
 
 int RunSimBench(const std::vector<std::string>& args) {
   proto::SimBenchConfig cfg;
-  if (cli::WantsHelp(args)) {
-    std::printf("usage: morphd bench sim [--json out.json] [flags]\n  Real-time factor per robot "
-                "(one core), standing and trotting open-loop, at the fast fixed step and at the\n"
-                "  10x smaller reference step; standing creep on a slope against the reference."
-                "\n\nflags:\n%s", DescribeFlags(cfg).c_str());
-    return 0;
-  }
-  try {
-    const auto rest = ApplyFlagOverrides(&cfg, args);
-    if (!rest.empty()) {
-      std::fprintf(stderr, "morphd bench sim: unexpected argument '%s'\n", rest[0].c_str());
-      return 2;
-    }
-    if (!(cfg.seconds() > 0 && cfg.seconds() <= 600 && cfg.reference_seconds() > 0 &&
-          cfg.reference_seconds() <= 600))
-      throw ConfigError("--seconds and --reference_seconds must be in (0, 600]");
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "morphd bench sim: %s\n", e.what());
-    return 2;
-  }
+  const cli::VerbUsage usage{
+      "bench sim", "[--json out.json] [flags]",
+      "  Real-time factor per robot (one core), standing and trotting open-loop, at the fast\n"
+      "  fixed step and at the 10x smaller reference step; standing creep on a slope against\n"
+      "  the reference.\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &cfg)) return *rc;
+  if (!(cfg.seconds() > 0 && cfg.seconds() <= 600 && cfg.reference_seconds() > 0 &&
+        cfg.reference_seconds() <= 600))
+    return cli::UsageError(usage, "--seconds and --reference_seconds must be in (0, 600]");
   try {
     std::vector<std::string> robots;
     std::stringstream ss(cfg.robots());

@@ -31,22 +31,10 @@ struct RunSummary {
 
 int RunSim(const std::vector<std::string>& args) {
   proto::SimRunConfig cfg;
-  if (cli::WantsHelp(args)) {
-    std::printf("usage: morphd sim [flags]\n  Simulates one robot standing or trotting "
-                "open-loop and prints what happened.\n\nflags:\n%s",
-                DescribeFlags(cfg).c_str());
-    return 0;
-  }
-  try {
-    const auto rest = ApplyFlagOverrides(&cfg, args);
-    if (!rest.empty()) {
-      std::fprintf(stderr, "morphd sim: unexpected argument '%s'\n", rest[0].c_str());
-      return 2;
-    }
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "morphd sim: %s\n", e.what());
-    return 2;
-  }
+  const cli::VerbUsage usage{"sim", "[flags]",
+                             "  Simulates one robot standing or trotting open-loop and prints "
+                             "what happened.\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &cfg)) return *rc;
   try {
     EpisodeConfig ep;
     ep.robot = LoadRobot(cfg.robot());

@@ -274,14 +274,14 @@ void World::FillReading() {
   r.rpy = Eigen::Vector3d(std::atan2(R(2, 1), R(2, 2)), -std::asin(std::clamp(R(2, 0), -1.0, 1.0)),
                           std::atan2(R(1, 0), R(0, 0)));
   r.base_height = normal_.dot(r.base_pos_world);
-  const Eigen::Vector3d g = R.transpose() * Eigen::Vector3d(0, 0, -1);
-  for (int i = 0; i < 3; ++i) r.step.gravity[i] = static_cast<float>(g[i]);
   r.q = b.q;
   r.qd = b.qd;
-  for (int j = 0; j < kNumJoints; ++j) {
-    r.step.joint_vel[j] = static_cast<float>(r.qd[j]);
-    r.step.joint_pos_rel[j] = static_cast<float>(r.q[j] - q_default_[j]);
-  }
+  // The observation step, by the function the robot daemon uses (proto/observation.h).
+  obs::Measurement m;
+  m.quaternion = {r.base_quat.w(), r.base_quat.x(), r.base_quat.y(), r.base_quat.z()};
+  m.q = r.q;
+  m.dq = r.qd;
+  r.step = obs::MeasureStep(m, q_default_);
   r.tau = sys_->MotorTorque();
   const auto contacts = sys_->Contacts();
   const auto& spheres = sys_->spheres();

@@ -1,7 +1,6 @@
 // The simulated world: one quadruped (built from its robot description, proto/robot.proto) on
 // one terrain (flat or an inclined plane), stepped by Simbody at a fixed physics step with joint
-// PD to held targets. The contract with sim/experts is /work/coord/SIM_API.md; names and
-// meanings there are fixed, everything else here is an addition.
+// PD to held targets. The experts, the evaluation runner and the farm build on this interface.
 //
 // Frames and units (SI throughout: m, kg, s, rad, N, N m):
 //   world: z up (against gravity), x the uphill direction of the slope, y left. The terrain is

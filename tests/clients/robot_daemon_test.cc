@@ -20,17 +20,17 @@ using testing::FakeServer;
 using testing::KinematicGo1;
 using RobotDaemonTest = morphd::testing::LogCheckedTest;
 
-TEST_F(RobotDaemonTest, GravityIsProjectedIntoTheTrunkFrame) {
-  auto g = ProjectedGravity({1, 0, 0, 0});
-  EXPECT_FLOAT_EQ(g[2], -1.f);
-  // Pitched nose-down by 90 degrees about +y: gravity points along the trunk's +x... (-x up).
-  const float s = std::sqrt(0.5f);
-  g = ProjectedGravity({s, 0, s, 0});
-  EXPECT_NEAR(g[0], 1.f, 1e-6);
-  EXPECT_NEAR(g[2], 0.f, 1e-6);
-  // Rolled left-side-up by 90 degrees about +x: gravity along the trunk's -y... (+y down).
-  g = ProjectedGravity({s, s, 0, 0});
-  EXPECT_NEAR(g[1], -1.f, 1e-6);
+TEST_F(RobotDaemonTest, TheStatePacketBecomesTheMeasurementOfTheObservationStep) {
+  RobotState st;
+  st.quaternion = {0.5f, 0.5f, -0.5f, 0.5f};
+  for (int j = 0; j < kNumJoints; ++j) {
+    st.q[j] = 0.1 * j;
+    st.dq[j] = -0.2 * j;
+  }
+  const obs::Measurement m = ToMeasurement(st);
+  EXPECT_EQ(m.quaternion, (std::array<double, 4>{0.5, 0.5, -0.5, 0.5}));
+  EXPECT_EQ(m.q, st.q);
+  EXPECT_EQ(m.dq, st.dq);
 }
 
 proto::RobotDaemonConfig DaemonConfig(const KinematicGo1& robot, const FakeServer& server) {

@@ -148,6 +148,22 @@ TEST_F(PolicyTest, BehaviourCloningIsOneDeterministicStep) {
   EXPECT_EQ(SampleAlone(*p, in, o), a);
 }
 
+TEST_F(PolicyTest, SamplerOptionsFollowOneRule) {
+  auto p = RandomPolicy();
+  EXPECT_EQ(SamplerFromName("ddpm"), SamplerKind::kDdpm);
+  EXPECT_EQ(SamplerFromName("ddim"), SamplerKind::kDdim);
+  EXPECT_EQ(SamplerFromName("euler"), std::nullopt);
+  EXPECT_STREQ(SamplerName(SamplerKind::kDdim), "ddim");
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f).steps, 60);
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdim, 0, 0.f).steps, 10);
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdim, 5, 0.5f).steps, 5);
+  EXPECT_THAT([&] { ResolveSampleOptions(*p, SamplerKind::kDdim, 61, 0.f); },
+              ::testing::ThrowsMessage<std::invalid_argument>(
+                  HasSubstr("steps: ddim takes 1..60 steps, got 61")));
+  EXPECT_THAT([&] { ResolveSampleOptions(*p, SamplerKind::kDdim, 10, 1.5f); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("eta: must be in [0, 1]")));
+}
+
 TEST_F(PolicyTest, RefusesBadOptionsAndRows) {
   auto p = RandomPolicy();
   Workspace ws(*p, 2);
@@ -158,7 +174,7 @@ TEST_F(PolicyTest, RefusesBadOptionsAndRows) {
     BeginRow(*p, ws, 0, in, o);
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(), HasSubstr("DDPM sampling needs steps == K (60)"));
+    EXPECT_THAT(e.what(), HasSubstr("steps: ddpm runs the model's K = 60 steps, got 10"));
   }
   o = {SamplerKind::kDdim, 61, 0.f, 0};
   EXPECT_THROW(BeginRow(*p, ws, 0, in, o), std::invalid_argument);

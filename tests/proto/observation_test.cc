@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "tests/support/log_checked_test.h"
 
 namespace morphd::obs {
@@ -15,6 +17,37 @@ StepState MakeState(float v) {
   s.joint_vel.fill(v);
   s.joint_pos_rel.fill(-v);
   return s;
+}
+
+TEST_F(ObservationTest, GravityIsProjectedIntoTheTrunkFrame) {
+  std::array<double, kNumJoints> zero{};
+  Measurement m;
+  EXPECT_FLOAT_EQ(MeasureStep(m, zero).gravity[2], -1.f);
+  // Pitched nose-down by 90 degrees about +y: gravity points along the trunk's +x.
+  const double s = std::sqrt(0.5);
+  m.quaternion = {s, 0, s, 0};
+  auto g = MeasureStep(m, zero).gravity;
+  EXPECT_NEAR(g[0], 1.f, 1e-6);
+  EXPECT_NEAR(g[2], 0.f, 1e-6);
+  // Rolled left-side-up by 90 degrees about +x: gravity along the trunk's -y.
+  m.quaternion = {s, s, 0, 0};
+  g = MeasureStep(m, zero).gravity;
+  EXPECT_NEAR(g[1], -1.f, 1e-6);
+}
+
+TEST_F(ObservationTest, JointsAreMeasuredFromTheDefaultPosture) {
+  std::array<double, kNumJoints> def{};
+  Measurement m;
+  for (int j = 0; j < kNumJoints; ++j) {
+    def[j] = 0.5 + j;
+    m.q[j] = 1.0 + j;
+    m.dq[j] = 3.0 * j;
+  }
+  const StepState st = MeasureStep(m, def);
+  for (int j = 0; j < kNumJoints; ++j) {
+    EXPECT_FLOAT_EQ(st.joint_pos_rel[j], 0.5f);
+    EXPECT_FLOAT_EQ(st.joint_vel[j], 3.f * j);
+  }
 }
 
 TEST_F(ObservationTest, LayoutMatchesThePaper) {

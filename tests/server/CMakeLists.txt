@@ -25,7 +25,7 @@ set_tests_properties(server.config_unknown_field PROPERTIES
                      PASS_REGULAR_EXPRESSION "bad_field.txtpb:2.*max_batc")
 add_test(NAME server.config_bad_values
          COMMAND morphd serve --scheduler.sampler ddpm --scheduler.steps 10 --check)
-set_tests_properties(server.config_bad_values PROPERTIES PASS_REGULAR_EXPRESSION "scheduler.steps: ddpm takes")
+set_tests_properties(server.config_bad_values PROPERTIES PASS_REGULAR_EXPRESSION "scheduler.steps: ddpm runs the model.s K = 60 steps, got 10")
 # Safe defaults: no plaintext listener beyond loopback (the default bind is 0.0.0.0).
 add_test(NAME server.refuses_open_bind_without_tls
          COMMAND morphd serve --tcp_port 0 --udp_port 0 --metrics_port -1)

@@ -8,7 +8,6 @@
 #include "models/model_file.h"
 #include "models/trainer.h"
 #include "proto/textproto.h"
-#include "sim/eval/cli.h"
 #include "sim/eval/runner.h"
 #include "sim/world/world.h"
 #include "tests/support/log_checked_test.h"
@@ -107,15 +106,13 @@ TEST_F(PolicyControllerTest, RefusesBadOptionsWithClearErrors) {
   o.model_path = TinyModelFile(true);
   o.steps = 10;  // DDPM must run all K = 60 steps
   EXPECT_THAT([&] { LoadPolicyForEval(o); },
-              ::testing::ThrowsMessage<ConfigError>(HasSubstr("DDPM runs the model's 60")));
+              ::testing::ThrowsMessage<ConfigError>(HasSubstr("--steps: ddpm runs the model's K = 60 steps, got 10")));
   o.sampler = models::SamplerKind::kDdim;
   o.steps = 61;
   EXPECT_THAT([&] { LoadPolicyForEval(o); },
-              ::testing::ThrowsMessage<ConfigError>(HasSubstr("outside 1..60")));
+              ::testing::ThrowsMessage<ConfigError>(HasSubstr("--steps: ddim takes 1..60 steps, got 61")));
   EXPECT_THAT([] { SamplerFromName("euler"); },
               ::testing::ThrowsMessage<ConfigError>(HasSubstr("unknown sampler 'euler'")));
-  EXPECT_THAT([] { MakeControllerFactory("oracle", ""); },
-              ::testing::ThrowsMessage<ConfigError>(HasSubstr("known: expert, policy")));
 }
 
 }  // namespace

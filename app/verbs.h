@@ -5,8 +5,8 @@
 
 #include "proto/cli.h"
 
-namespace morphd::cli {
+namespace morphd::app {
 
-std::vector<Verb> AllVerbs();
+std::vector<cli::Verb> AllVerbs();
 
-}  // namespace morphd::cli
+}  // namespace morphd::app

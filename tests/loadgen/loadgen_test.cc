@@ -1,13 +1,13 @@
 // The load generator against a real in-process server on 127.0.0.1: every request is
 // accounted for (answered by status, late or lost) and the sessions end with it.
-#include "sim/farm/loadgen.h"
+#include "loadgen/loadgen.h"
 
 #include <gtest/gtest.h>
 
 #include "server/server.h"
 #include "tests/support/log_checked_test.h"
 
-namespace morphd::farm {
+namespace morphd::loadgen {
 namespace {
 
 class LoadgenTest : public testing::LogCheckedTest {};
@@ -66,4 +66,4 @@ TEST_F(LoadgenTest, ARefusedSessionIsAnErrorNotAFigure) {
 }
 
 }  // namespace
-}  // namespace morphd::farm
+}  // namespace morphd::loadgen

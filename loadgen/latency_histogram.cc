@@ -1,10 +1,10 @@
-#include "sim/farm/latency_histogram.h"
+#include "loadgen/latency_histogram.h"
 
 #include <algorithm>
 #include <bit>
 #include <cmath>
 
-namespace morphd::farm {
+namespace morphd::loadgen {
 
 int LatencyHistogram::Index(uint64_t v) {
   constexpr uint64_t kSub = 1u << kSubBits;
@@ -53,4 +53,4 @@ double LatencyHistogram::QuantileUs(double q) const {
   return kMissingUs;
 }
 
-}  // namespace morphd::farm
+}  // namespace morphd::loadgen

@@ -1,4 +1,4 @@
-#include "sim/farm/latency_histogram.h"
+#include "loadgen/latency_histogram.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 
 #include "tests/support/log_checked_test.h"
 
-namespace morphd::farm {
+namespace morphd::loadgen {
 namespace {
 
 class LatencyHistogramTest : public testing::LogCheckedTest {};
@@ -50,4 +50,4 @@ TEST_F(LatencyHistogramTest, SmallValuesAreExact) {
 }
 
 }  // namespace
-}  // namespace morphd::farm
+}  // namespace morphd::loadgen

@@ -21,14 +21,18 @@
 #include <thread>
 
 #include "models/policy.h"
+#include "proto/cli.pb.h"
 #include "proto/logging.h"
 #include "proto/textproto.h"
 #include "server/cli.h"
 #include "server/server.h"
-#include "sim/farm/cli.h"
-#include "sim/farm/loadgen.h"
+#include "app/loadgen_cli.h"
+#include "loadgen/loadgen.h"
 
-namespace morphd::farm {
+namespace morphd::app {
+
+using namespace loadgen;  // NOLINT: the bench drives the load generator
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -169,39 +173,21 @@ std::string CurveJson(const Curve& c) {
 }
 
 int RunServerBench(const std::vector<std::string>& argv) {
-  if (cli::WantsHelp(argv)) {
-    std::printf(
-        "usage: morphd bench server [--json out.json] [--seconds 4] [--max_robots 400]\n"
-        "       [--samplers ddpm,ddim] [--max_batch 64]\n"
-        "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
-        "  < 0.1 %% misses, open-loop load from the intended send time) beside the same server\n"
-        "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
-        "  10-step DDIM. Prints progress to stderr and JSON to stdout.\n");
-    return 0;
-  }
-  std::string json_path, samplers = "ddpm,ddim";
-  double seconds = 4;
-  int max_robots = 400, max_batch = 64;
-  for (size_t i = 0; i < argv.size(); ++i) {
-    auto val = [&](const char* name) -> const std::string* {
-      if (argv[i] == name && i + 1 < argv.size()) return &argv[++i];
-      return nullptr;
-    };
-    try {
-      if (auto v = val("--json")) json_path = *v;
-      else if (auto v = val("--seconds")) seconds = std::stod(*v);
-      else if (auto v = val("--max_robots")) max_robots = std::stoi(*v);
-      else if (auto v = val("--samplers")) samplers = *v;
-      else if (auto v = val("--max_batch")) max_batch = std::stoi(*v);
-      else {
-        std::fprintf(stderr, "morphd bench server: unknown argument '%s'\n", argv[i].c_str());
-        return 2;
-      }
-    } catch (const std::exception&) {
-      std::fprintf(stderr, "morphd bench server: bad value for %s\n", argv[i].c_str());
-      return 2;
-    }
-  }
+  const cli::VerbUsage usage{
+      "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
+      "       [--max_batch 64]",
+      "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
+      "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
+      "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
+      "  10-step DDIM. Prints progress to stderr and JSON to stdout.\n"};
+  proto::BenchServerFlags flags;
+  if (auto rc = cli::ParseVerbArgs(usage, argv, nullptr, &flags)) return *rc;
+  if (!(flags.seconds() > 0 && flags.seconds() <= 600) || flags.max_robots() < 1 ||
+      flags.max_batch() < 1)
+    return cli::UsageError(usage, "--seconds must be in (0, 600], --max_robots and --max_batch >= 1");
+  const std::string json_path = flags.json(), samplers = flags.samplers();
+  const double seconds = flags.seconds();
+  const int max_robots = flags.max_robots(), max_batch = flags.max_batch();
   proto::LogConfig quiet;
   quiet.set_level("warn");
   log::Setup(quiet);
@@ -290,9 +276,9 @@ int RunServerBench(const std::vector<std::string>& argv) {
 
 }  // namespace
 
-std::vector<cli::Verb> FarmBenches() {
+std::vector<cli::Verb> ServerBenches() {
   return {{"server", "policy-server capacity vs batching off and the compute roofline",
            RunServerBench}};
 }
 
-}  // namespace morphd::farm
+}  // namespace morphd::app

@@ -17,9 +17,9 @@
 #include <string>
 #include <vector>
 
-#include "sim/farm/latency_histogram.h"
+#include "loadgen/latency_histogram.h"
 
-namespace morphd::farm {
+namespace morphd::loadgen {
 
 struct LoadgenConfig {
   std::string host = "127.0.0.1";  // server address (IPv4)
@@ -78,4 +78,4 @@ int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c, bo
 // One line of JSON for a point.
 std::string PointJson(const LoadgenResult& r);
 
-}  // namespace morphd::farm
+}  // namespace morphd::loadgen

@@ -1,10 +1,11 @@
-#include "sim/cli/demo.h"
+#include "app/demo.h"
 
 #include <cmath>
 #include <cstdio>
 #include <exception>
 
 #include "proto/cli.h"
+#include "proto/cli.pb.h"
 #include "proto/gait.h"
 #include "proto/logging.h"
 #include "proto/server.pb.h"
@@ -14,17 +15,11 @@
 #include "sim/eval/policy_controller.h"
 #include "sim/eval/runner.h"
 #include "sim/experts/expert_controller.h"
-#include "sim/farm/loadgen.h"
+#include "loadgen/loadgen.h"
 #include "sim/world/world.h"
 
-namespace morphd::cli {
+namespace morphd::app {
 namespace {
-
-struct DemoFlags {
-  double walk_seconds = 8;   // per robot, expert trot at vx = 0.5 m/s
-  int serve_robots = 6;      // virtual robots against the in-process server
-  double serve_seconds = 3;  // measured seconds of 50 Hz load
-};
 
 // One flat-ground trot episode at vx = 0.5 m/s; prints a row of the stage-1 table.
 bool WalkRow(const std::string& robot, const std::string& label, eval::Controller& controller,
@@ -54,11 +49,11 @@ bool WalkRow(const std::string& robot, const std::string& label, eval::Controlle
 // Stage 1: each robot trots at 0.5 m/s in the Simbody world, under the expert controller that
 // made the training data and, when a trained policy is shipped, under that policy (DDPM, all
 // K denoising steps, seeing only what a robot's client sends the server).
-bool WalkStage(const DemoFlags& f, const std::shared_ptr<const models::Policy>& policy,
+bool WalkStage(const proto::DemoFlags& f, const std::shared_ptr<const models::Policy>& policy,
                const std::string& model_path) {
   std::printf("\n[1/2] simulator: each robot trots at vx = 0.5 m/s on flat ground for %.0f s "
               "(lockstep Simbody world, sim/world + sim/experts + sim/eval)\n",
-              f.walk_seconds);
+              f.walk_seconds());
   if (model_path.empty())
     std::printf("  no trained policy found under models/policies/: expert only\n");
   std::printf("  %-7s %-16s %-9s %-9s %-10s %-11s %s\n", "robot", "controller", "survived",
@@ -67,35 +62,35 @@ bool WalkStage(const DemoFlags& f, const std::shared_ptr<const models::Policy>& 
   for (const std::string& name : sim::RobotNames()) {
     experts::ExpertController expert;
     const double frequency = expert.Frequency(Gait::kTrot);
-    all_ok = WalkRow(name, "expert", expert, frequency, f.walk_seconds) && all_ok;
+    all_ok = WalkRow(name, "expert", expert, frequency, f.walk_seconds()) && all_ok;
     if (model_path.empty()) continue;
     eval::PolicyControllerOptions o;
     o.model_path = model_path;
     eval::PolicyController learned(policy, o);
-    all_ok = WalkRow(name, "policy " + learned.name(), learned, frequency, f.walk_seconds) && all_ok;
+    all_ok = WalkRow(name, "policy " + learned.name(), learned, frequency, f.walk_seconds()) && all_ok;
   }
   return all_ok;
 }
 
 // Stage 2: the policy server batches the denoising of many robots; virtual robots speak the
 // real wire protocol to it on 127.0.0.1 (open loop, 50 Hz each).
-bool ServeStage(const DemoFlags& f, proto::ServeConfig config,
+bool ServeStage(const proto::DemoFlags& f, proto::ServeConfig config,
                 const std::shared_ptr<const models::Policy>& policy,
                 const std::string& model_path) {
   std::printf("\n[2/2] policy server + %d virtual robots at 50 Hz for %.0f s on 127.0.0.1 "
               "(server/ + sim/farm loadgen, real UDP/TCP wire protocol)\n",
-              f.serve_robots, f.serve_seconds);
+              f.serve_robots(), f.serve_seconds());
   std::printf("  model: %s (%s)\n", policy->identity().c_str(),
               model_path.empty() ? "UNTRAINED random weights: no trained policy found"
                                  : model_path.c_str());
   server::Server server(config, policy);
   server.Start();
-  farm::LoadgenConfig lg;
+  loadgen::LoadgenConfig lg;
   lg.tcp_port = server.tcp_port();
-  lg.robots = f.serve_robots;
-  lg.seconds = f.serve_seconds;
+  lg.robots = f.serve_robots();
+  lg.seconds = f.serve_seconds();
   lg.usable_ms = 20;
-  const farm::LoadgenResult r = farm::RunLoad(lg);
+  const loadgen::LoadgenResult r = loadgen::RunLoad(lg);
   server.Shutdown();
   if (!r.error.empty()) {
     std::printf("  FAILED: %s\n", r.error.c_str());
@@ -114,34 +109,19 @@ bool ServeStage(const DemoFlags& f, proto::ServeConfig config,
 }  // namespace
 
 int RunDemo(const std::vector<std::string>& args) {
-  if (WantsHelp(args)) {
-    std::printf(
-        "usage: morphd demo [--walk_seconds S] [--serve_robots N] [--serve_seconds S]\n"
-        "  The end-to-end demo on the shipped defaults: (1) Go1, Stoch 4 and Stoch 5 trot in the\n"
-        "  Simbody world under the expert controller and the shipped trained policy\n"
-        "  (models/policies/); (2) the policy server answers N virtual\n"
-        "  robots at 50 Hz over the real wire protocol, batching their denoising steps.\n");
-    return 0;
-  }
-  DemoFlags f;
-  try {
-    for (size_t i = 0; i < args.size(); ++i) {
-      auto value = [&]() -> std::string {
-        if (i + 1 >= args.size()) throw ConfigError("flag " + args[i] + " needs a value");
-        return args[++i];
-      };
-      if (args[i] == "--walk_seconds") f.walk_seconds = std::stod(value());
-      else if (args[i] == "--serve_robots") f.serve_robots = std::stoi(value());
-      else if (args[i] == "--serve_seconds") f.serve_seconds = std::stod(value());
-      else throw ConfigError("unknown flag " + args[i] + " (morphd demo --help)");
-    }
-    if (!(f.walk_seconds > 0 && f.walk_seconds <= 600) || f.serve_robots < 1 ||
-        f.serve_robots > 256 || !(f.serve_seconds > 0 && f.serve_seconds <= 600))
-      throw ConfigError("demo flags out of range (walk/serve seconds in (0, 600], robots 1..256)");
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "morphd demo: %s\n", e.what());
-    return 2;
-  }
+  const cli::VerbUsage usage{
+      "demo", "[--walk_seconds S] [--serve_robots N] [--serve_seconds S]",
+      "  The end-to-end demo on the shipped defaults: (1) Go1, Stoch 4 and Stoch 5 trot in the\n"
+      "  Simbody world under the expert controller and the shipped trained policy\n"
+      "  (models/policies/); (2) the policy server answers N virtual\n"
+      "  robots at 50 Hz over the real wire protocol, batching their denoising steps.\n"};
+  proto::DemoFlags flags;
+  if (auto rc = cli::ParseVerbArgs(usage, args, nullptr, &flags)) return *rc;
+  if (!(flags.walk_seconds() > 0 && flags.walk_seconds() <= 600) || flags.serve_robots() < 1 ||
+      flags.serve_robots() > 256 || !(flags.serve_seconds() > 0 && flags.serve_seconds() <= 600))
+    return cli::UsageError(
+        usage, "demo flags out of range (walk/serve seconds in (0, 600], robots 1..256)");
+  const proto::DemoFlags& f = flags;
   // Keep the demo's own table readable: only warnings and errors from the components.
   proto::LogConfig quiet;
   quiet.set_level("warn");
@@ -172,4 +152,4 @@ int RunDemo(const std::vector<std::string>& args) {
   return ok ? 0 : 1;
 }
 
-}  // namespace morphd::cli
+}  // namespace morphd::app

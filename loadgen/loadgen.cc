@@ -1,4 +1,4 @@
-#include "sim/farm/loadgen.h"
+#include "loadgen/loadgen.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -22,7 +22,7 @@
 #include "proto/wire.h"
 #include "proto/wire.pb.h"
 
-namespace morphd::farm {
+namespace morphd::loadgen {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -376,4 +376,4 @@ std::string PointJson(const LoadgenResult& r) {
   return b;
 }
 
-}  // namespace morphd::farm
+}  // namespace morphd::loadgen

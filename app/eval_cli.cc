@@ -1,4 +1,4 @@
-#include "sim/eval/cli.h"
+#include "app/eval_cli.h"
 
 #include <cstdio>
 #include <fstream>
@@ -6,12 +6,16 @@
 
 #include "proto/logging.h"
 #include "proto/textproto.h"
+#include "sim/eval/labelled_execution.h"
 #include "sim/eval/plot.h"
 #include "sim/eval/runner.h"
 #include "sim/experts/expert_controller.h"
 #include "sim/world/world.h"
 
-namespace morphd::eval {
+namespace morphd::app {
+
+using namespace eval;  // NOLINT: this file is the eval verbs' front end
+
 namespace {
 
 proto::ExpertConfig LoadExpertConfig(const std::string& path) {
@@ -19,34 +23,6 @@ proto::ExpertConfig LoadExpertConfig(const std::string& path) {
   proto::ExpertConfig c = experts::DefaultExpertConfig();
   if (!path.empty()) LoadTextProtoFile(path, &c);
   return c;
-}
-
-// Reads --config FILE (if any), then the --flags, into `msg`. Returns false after printing a
-// usage error.
-bool ParseArgs(const std::vector<std::string>& args, google::protobuf::Message* msg,
-               const char* verb) {
-  try {
-    std::vector<std::string> rest;
-    for (size_t i = 0; i < args.size(); ++i) {
-      if (args[i] == "--config" && i + 1 < args.size()) {
-        LoadTextProtoFile(args[++i], msg);
-      } else if (args[i].rfind("--config=", 0) == 0) {
-        LoadTextProtoFile(args[i].substr(9), msg);
-      } else {
-        rest.push_back(args[i]);
-      }
-    }
-    const auto left = ApplyFlagOverrides(msg, rest);
-    if (!left.empty()) {
-      std::fprintf(stderr, "morphd %s: unexpected argument '%s' (--help lists the flags)\n", verb,
-                   left[0].c_str());
-      return false;
-    }
-  } catch (const ConfigError& e) {
-    std::fprintf(stderr, "morphd %s: %s\n", verb, e.what());
-    return false;
-  }
-  return true;
 }
 
 template <typename Config>
@@ -67,16 +43,14 @@ bool WriteFile(const std::string& path, const std::string& text) {
 
 int RunEval(const std::vector<std::string>& args) {
   proto::EvalConfig config;
-  if (cli::WantsHelp(args)) {
-    std::printf("usage: morphd eval [--config file.txtpb] [--flags]\n  Runs the evaluation table "
-                "(robot x gait x case, randomised seeds) and prints it; --json writes it too.\n\n"
-                "flags:\n%s", DescribeFlags(config).c_str());
-    return 0;
-  }
-  if (!ParseArgs(args, &config, "eval")) return 2;
+  const cli::VerbUsage usage{"eval", "[--config file.txtpb] [flags]",
+                             "  Runs the evaluation table (robot x gait x case, randomised seeds) "
+                             "and prints it;\n  --json writes it too.\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &config)) return *rc;
   try {
     const auto factory =
-        MakeControllerFactory(config.controller(), config.expert_config(), PolicyOptions(config));
+        MakeControllerFactory(config.controller(), config.expert_config(), PolicyOptions(config),
+                              config.action_error());
     const TableResult t = EvaluateTable(config, factory, MakeFrequencyFn(config.expert_config()));
     std::printf("%s", TableText(t, config).c_str());
     if (!config.json().empty()) {
@@ -95,13 +69,10 @@ int RunEval(const std::vector<std::string>& args) {
 
 int RunPlot(const std::vector<std::string>& args) {
   proto::PlotConfig config;
-  if (cli::WantsHelp(args)) {
-    std::printf("usage: morphd plot [--flags]\n  Runs one episode and writes <out>_velocity.svg "
-                "(velocity tracking) and <out>_contacts.svg (foot contacts).\n\nflags:\n%s",
-                DescribeFlags(config).c_str());
-    return 0;
-  }
-  if (!ParseArgs(args, &config, "plot")) return 2;
+  const cli::VerbUsage usage{"plot", "[flags]",
+                             "  Runs one episode and writes <out>_velocity.svg (velocity tracking) "
+                             "and\n  <out>_contacts.svg (foot contacts).\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &config)) return *rc;
   try {
     EpisodeSpec spec;
     spec.world.robot = sim::LoadRobot(config.robot());
@@ -153,7 +124,22 @@ int RunPlot(const std::vector<std::string>& args) {
 }  // namespace
 
 ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config,
-                                        const PolicyControllerOptions& policy) {
+                                        const PolicyControllerOptions& policy, bool action_error) {
+  if (action_error) {
+    // The policy's action against the expert's at every tick: on the policy's states
+    // (controller policy) or on the expert's (controller expert).
+    if (name != "expert" && name != "policy")
+      throw ConfigError("--controller: unknown controller '" + name + "' (known: expert, policy)");
+    const proto::ExpertConfig c = LoadExpertConfig(expert_config);
+    auto loaded = LoadPolicyForEval(policy);
+    ExecutionOptions exec;
+    exec.learner_fraction = name == "policy" ? 1.0 : 0.0;
+    return [c, loaded, policy, exec] {
+      return std::make_unique<LabelledExecution>(std::make_unique<experts::ExpertController>(c),
+                                                 std::make_unique<PolicyController>(loaded, policy),
+                                                 exec);
+    };
+  }
   if (name == "expert") {
     const proto::ExpertConfig c = LoadExpertConfig(expert_config);
     return [c] { return std::make_unique<experts::ExpertController>(c); };
@@ -177,4 +163,4 @@ std::vector<cli::Verb> EvalVerbs() {
           {"plot", "SVG velocity-tracking and foot-contact plots of one episode", RunPlot}};
 }
 
-}  // namespace morphd::eval
+}  // namespace morphd::app

@@ -6,7 +6,7 @@
 
 #include "proto/cli.h"
 #include "proto/version.h"
-#include "sim/cli/verbs.h"
+#include "app/verbs.h"
 
 namespace {
 
@@ -20,7 +20,7 @@ void PrintUsage(const std::vector<morphd::cli::Verb>& verbs) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::vector<morphd::cli::Verb> verbs = morphd::cli::AllVerbs();
+  const std::vector<morphd::cli::Verb> verbs = morphd::app::AllVerbs();
   if (argc < 2) {
     PrintUsage(verbs);
     return 2;

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-namespace morphd::cli {
+namespace morphd::app {
 
 int RunDemo(const std::vector<std::string>& args);
 
-}  // namespace morphd::cli
+}  // namespace morphd::app

@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <string>
 
-namespace morphd::farm {
+namespace morphd::loadgen {
 
 class LatencyHistogram {
  public:
@@ -36,4 +36,4 @@ class LatencyHistogram {
   uint64_t count_ = 0, missing_ = 0, max_ = 0, sum_ = 0;
 };
 
-}  // namespace morphd::farm
+}  // namespace morphd::loadgen

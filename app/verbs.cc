@@ -1,4 +1,4 @@
-#include "sim/cli/verbs.h"
+#include "app/verbs.h"
 
 #include <google/protobuf/stubs/common.h>
 #include <spdlog/version.h>
@@ -12,14 +12,19 @@
 #include "proto/observation.h"
 #include "proto/version.h"
 #include "sim/bridge/cli.h"
-#include "sim/cli/demo.h"
+#include "app/demo.h"
 #include "server/cli.h"
-#include "sim/farm/cli.h"
+#include "app/loadgen_cli.h"
+#include "sim/farm/farm_cli.h"
 #include "sim/world/cli.h"
-#include "sim/eval/cli.h"
+#include "app/eval_cli.h"
 #include "sim/experts/cli.h"
 
-namespace morphd::cli {
+namespace morphd::app {
+
+using cli::Verb;
+using cli::WantsHelp;
+
 namespace {
 
 int RunVersion(const std::vector<std::string>& args) {
@@ -43,7 +48,7 @@ int RunVersion(const std::vector<std::string>& args) {
 // its figures beside a baseline measured in the same run. Modules add their target here.
 std::vector<Verb> AllBenches() {
   std::vector<Verb> benches;
-  for (auto& b : farm::FarmBenches()) benches.push_back(std::move(b));
+  for (auto& b : ServerBenches()) benches.push_back(std::move(b));
   for (auto& b : sim::SimBenches()) benches.push_back(std::move(b));
   for (auto& b : models::ModelBenches()) benches.push_back(std::move(b));
   return benches;
@@ -71,9 +76,10 @@ std::vector<Verb> AllVerbs() {
   // Module verbs are appended here as they land (serve, train, sim, collect, eval, bench, ...).
   for (auto& v : sim::BridgeVerbs()) verbs.push_back(std::move(v));
   for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : LoadgenVerbs()) verbs.push_back(std::move(v));
   for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
   for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));
-  for (auto& v : eval::EvalVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : EvalVerbs()) verbs.push_back(std::move(v));
   for (auto& v : experts::ExpertVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});
@@ -82,4 +88,4 @@ std::vector<Verb> AllVerbs() {
   return verbs;
 }
 
-}  // namespace morphd::cli
+}  // namespace morphd::app

@@ -1,0 +1,27 @@
+// `morphd eval` (the figures table) and `morphd plot` (SVG plots of one episode).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "proto/cli.h"
+#include "sim/eval/policy_controller.h"
+#include "sim/eval/table.h"
+
+namespace morphd::app {
+
+std::vector<cli::Verb> EvalVerbs();
+
+// Controllers by name for eval and plot: "expert" (with an optional ExpertConfig text file) or
+// "policy" (the model file in `policy`, loaded once and shared by the episodes). Throws
+// ConfigError for an unknown name, a missing or bad model file, or a bad sampler choice.
+// With `action_error` the controller also measures the policy's action error against the expert
+// (sim/eval/labelled_execution.h): "policy" executes the policy, "expert" the expert.
+eval::ControllerFactory MakeControllerFactory(const std::string& name,
+                                              const std::string& expert_config,
+                                              const eval::PolicyControllerOptions& policy = {},
+                                              bool action_error = false);
+eval::FrequencyFn MakeFrequencyFn(const std::string& expert_config);
+
+}  // namespace morphd::app
