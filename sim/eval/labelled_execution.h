@@ -52,7 +52,12 @@ class LabelledExecution : public Controller {
   void Reset(const sim::EpisodeConfig& config, const sim::SensorReading& first) override;
   obs::Action Act(const sim::SensorReading& reading, const obs::PolicyInput& input,
                   const Command& command) override;
-  std::optional<double> gait_clock() const override { return labeller_->gait_clock(); }
+  // The labeller's clock only while it executes alone: a learner's gait is matched against the
+  // schedule aligned per window, as in a plain policy evaluation (its phase is its own).
+  std::optional<double> gait_clock() const override {
+    if (options_.learner_fraction > 0) return std::nullopt;
+    return labeller_->gait_clock();
+  }
   // The labeller's gains while it executes alone; the description's once a learner acts (the
   // server and the daemons run the description's gains).
   bool PdGains(JointArray* kp, JointArray* kd) const override;

@@ -71,6 +71,7 @@ TEST_F(LabelledExecutionTest, DaggerExecutesTheLearnerAndLabelsWithTheExpert) {
   double sq = 0;
   for (int t = 0; t < 20; ++t) sq += std::pow(0.3 - (0.1 + 0.01 * t), 2);
   ASSERT_TRUE(c.action_error_rms().has_value());
+  EXPECT_EQ(c.gait_clock(), std::nullopt);  // the learner's gait is its own, not the expert's clock
   EXPECT_NEAR(*c.action_error_rms(), std::sqrt(sq / 20), 1e-6);
 }
 
