@@ -7,6 +7,7 @@
 
 #include "loadgen/loadgen.h"
 #include "proto/cli.pb.h"
+#include "proto/json.h"
 #include "proto/textproto.h"
 
 namespace morphd::app {
@@ -90,13 +91,19 @@ int RunLoadgen(const std::vector<std::string>& argv) {
     std::printf("knee: %d robots (p99 <= %.1f ms, misses < %.2f %%); strict (every smaller count "
                 "passed too): %d\n", knee, crit.p99_ms, 100 * crit.max_miss_fraction, knee_strict);
   if (!json.empty()) {
+    proto::LoadgenSweep out;
+    out.set_knee_robots(knee);
+    out.set_knee_robots_strict(knee_strict);
+    out.set_p99_ms(crit.p99_ms);
+    out.set_max_miss_fraction(crit.max_miss_fraction);
+    out.set_usable_ms(c.usable_ms);
+    out.set_seconds_per_point(c.seconds);
+    for (const auto& p : points) *out.add_points() = PointMessage(p);
     std::ofstream f(json);
-    f << "{\"knee_robots\": " << knee << ", \"knee_robots_strict\": " << knee_strict
-      << ", \"p99_ms\": " << crit.p99_ms << ", \"max_miss_fraction\": " << crit.max_miss_fraction
-      << ", \"usable_ms\": " << c.usable_ms << ", \"seconds_per_point\": " << c.seconds
-      << ", \"points\": [";
-    for (size_t i = 0; i < points.size(); ++i) f << (i ? ", " : "") << PointJson(points[i]);
-    f << "]}\n";
+    if (!(f << morphd::json::Print(out) << "\n")) {
+      std::fprintf(stderr, "morphd loadgen: cannot write %s\n", json.c_str());
+      return 1;
+    }
   }
   for (const auto& p : points)
     if (!p.error.empty()) return 1;

@@ -22,6 +22,8 @@
 
 #include "models/policy.h"
 #include "proto/cli.pb.h"
+#include "proto/json.h"
+#include "proto/results.pb.h"
 #include "proto/logging.h"
 #include "proto/textproto.h"
 #include "server/cli.h"
@@ -162,14 +164,13 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
   return {curves[0], curves[1]};
 }
 
-std::string CurveJson(const Curve& c) {
-  std::ostringstream os;
-  os << "{\"capacity_robots\": " << c.capacity << ", \"capacity_robots_degraded_allowed\": "
-     << c.capacity_any << ", \"capacity_robots_strict\": " << c.capacity_strict
-     << ", \"points\": [";
-  for (size_t i = 0; i < c.points.size(); ++i) os << (i ? ", " : "") << PointJson(c.points[i]);
-  os << "]}";
-  return os.str();
+proto::ServerBenchCurve CurveMessage(const Curve& c) {
+  proto::ServerBenchCurve out;
+  out.set_capacity_robots(c.capacity);
+  out.set_capacity_robots_degraded_allowed(c.capacity_any);
+  out.set_capacity_robots_strict(c.capacity_strict);
+  for (const auto& p : c.points) *out.add_points() = PointMessage(p);
+  return out;
 }
 
 int RunServerBench(const std::vector<std::string>& argv) {
@@ -210,14 +211,20 @@ int RunServerBench(const std::vector<std::string>& argv) {
   for (int n : {2, 4, 6, 8, 10, 12, 15, 18, 21, 25, 30, 35, 40, 45, 50, 55, 60, 65, 70, 80, 90,
                 100, 120, 140, 160, 180, 200, 240, 280, 320, 360, 400, 480, 560, 640})
     if (n <= max_robots) ladder.push_back(n);
-  std::ostringstream js;
-  js << "{\"bench\": \"server\", \"cpus\": " << std::thread::hardware_concurrency()
-     << ", \"model\": \"" << policy->identity() << "\", \"trained_model\": "
-     << (model_path.empty() ? "false" : "true") << ", \"seconds_per_point\": " << seconds
-     << ", \"criteria\": {\"p99_ms\": 10, \"max_miss_fraction\": 0.001, "
-        "\"full_quality_max_degraded_fraction\": 0.001, \"rate_hz\": 50, "
-        "\"server_deadline_ms\": "
-     << base.scheduler().deadline_ms() << "}";
+  auto num = [](double v) { return json::Significant(v, 6); };
+  proto::ServerBench head;
+  head.set_bench("server");
+  head.set_cpus(static_cast<int>(std::thread::hardware_concurrency()));
+  head.set_model(policy->identity());
+  head.set_trained_model(!model_path.empty());
+  head.set_seconds_per_point(seconds);
+  proto::ServerBenchCriteria* criteria = head.mutable_criteria();
+  criteria->set_p99_ms(10);
+  criteria->set_max_miss_fraction(0.001);
+  criteria->set_full_quality_max_degraded_fraction(0.001);
+  criteria->set_rate_hz(50);
+  criteria->set_server_deadline_ms(base.scheduler().deadline_ms());
+  std::vector<std::pair<std::string, proto::ServerBenchSampler>> per_sampler;
   for (const std::string name : {"ddpm", "ddim"}) {
     if (samplers.find(name) == std::string::npos) continue;
     proto::ServeConfig cfg = base;
@@ -252,20 +259,27 @@ int RunServerBench(const std::vector<std::string>& argv) {
                  key.c_str(), batched.capacity, batched.capacity_any, unbatched.capacity,
                  ratio(batched.capacity, unbatched.capacity), roof_robots,
                  100 * ratio(batched.capacity, roof_robots));
-    js << ", \"" << key << "\": {\"roofline_actions_per_s\": " << roof.batched_actions_per_s
-       << ", \"roofline_robots\": " << roof_robots << ", \"roofline_robots_before\": "
-       << before_robots << ", \"roofline_robots_after\": " << after.batched_actions_per_s / 50
-       << ", \"single_row_sampler_robots\": " << roof.single_actions_per_s / 50
-       << ", \"max_batch\": " << max_batch << ", \"batched\": " << CurveJson(batched)
-       << ", \"unbatched\": " << CurveJson(unbatched)
-       << ", \"capacity_ratio_batched_to_unbatched\": " << ratio(batched.capacity, unbatched.capacity)
-       << ", \"capacity_fraction_of_roofline\": " << ratio(batched.capacity, roof_robots) << "}";
+    proto::ServerBenchSampler out;
+    out.set_roofline_actions_per_s(num(roof.batched_actions_per_s));
+    out.set_roofline_robots(num(roof_robots));
+    out.set_roofline_robots_before(num(before_robots));
+    out.set_roofline_robots_after(num(after.batched_actions_per_s / 50));
+    out.set_single_row_sampler_robots(num(roof.single_actions_per_s / 50));
+    out.set_max_batch(max_batch);
+    *out.mutable_batched() = CurveMessage(batched);
+    *out.mutable_unbatched() = CurveMessage(unbatched);
+    out.set_capacity_ratio_batched_to_unbatched(num(ratio(batched.capacity, unbatched.capacity)));
+    out.set_capacity_fraction_of_roofline(num(ratio(batched.capacity, roof_robots)));
+    per_sampler.emplace_back(key, std::move(out));
   }
-  js << "}\n";
-  std::fputs(js.str().c_str(), stdout);
+  // The per-sampler results sit at the top level under their key (ddpm60, ddim10).
+  std::vector<std::pair<std::string, const google::protobuf::Message*>> members;
+  for (const auto& [key, message] : per_sampler) members.emplace_back(key, &message);
+  const std::string js = json::PrintWithMembers(head, members) + "\n";
+  std::fputs(js.c_str(), stdout);
   if (!json_path.empty()) {
     std::ofstream f(json_path);
-    f << js.str();
+    f << js;
     if (!f) {
       std::fprintf(stderr, "morphd bench server: cannot write %s\n", json_path.c_str());
       return 1;

@@ -17,6 +17,7 @@
 #include <thread>
 #include <unordered_map>
 
+#include "proto/json.h"
 #include "proto/logging.h"
 #include "proto/observation.h"
 #include "proto/wire.h"
@@ -351,29 +352,33 @@ int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c, bo
   return knee;
 }
 
-std::string PointJson(const LoadgenResult& r) {
-  char b[1536];
+proto::LoadgenPoint PointMessage(const LoadgenResult& r) {
   auto ms = [&](double q) {
     const double v = r.p_ms(q);
-    return v >= LatencyHistogram::kMissingUs / 1000.0 ? -1.0 : v;  // -1: among the misses
+    return v >= LatencyHistogram::kMissingUs / 1000.0 ? -1.0 : json::Fixed(v, 3);  // -1: among the misses
   };
-  std::snprintf(b, sizeof b,
-                "{\"robots\": %d, \"sent\": %llu, \"p50_ms\": %.3f, \"p90_ms\": %.3f, "
-                "\"p99_ms\": %.3f, \"p999_ms\": %.3f, \"max_ms\": %.3f, \"miss_fraction\": %.5f, "
-                "\"degraded_fraction\": %.5f, \"ok\": %llu, \"degraded\": %llu, \"late\": %llu, "
-                "\"lost\": %llu, \"shed\": %llu, \"deadline_exceeded\": %llu, "
-                "\"mean_batch_rows\": %.2f, \"mean_steps\": %.2f, \"send_lag_p99_us\": %.0f, "
-                "\"server_p99_ms\": %.3f%s%s%s}",
-                r.robots, static_cast<unsigned long long>(r.sent), ms(0.5), ms(0.9), ms(0.99),
-                ms(0.999), r.rtt.max_us() / 1000.0, r.miss_fraction(), r.degraded_fraction(),
-                static_cast<unsigned long long>(r.ok), static_cast<unsigned long long>(r.degraded),
-                static_cast<unsigned long long>(r.late), static_cast<unsigned long long>(r.lost),
-                static_cast<unsigned long long>(r.shed),
-                static_cast<unsigned long long>(r.deadline_exceeded), r.mean_batch_rows,
-                r.mean_steps, r.send_lag_p99_us, r.server.QuantileUs(0.99) / 1000.0,
-                r.error.empty() ? "" : ", \"error\": \"",
-                r.error.c_str(), r.error.empty() ? "" : "\"");
-  return b;
+  proto::LoadgenPoint p;
+  p.set_robots(r.robots);
+  p.set_sent(r.sent);
+  p.set_p50_ms(ms(0.5));
+  p.set_p90_ms(ms(0.9));
+  p.set_p99_ms(ms(0.99));
+  p.set_p999_ms(ms(0.999));
+  p.set_max_ms(json::Fixed(r.rtt.max_us() / 1000.0, 3));
+  p.set_miss_fraction(json::Fixed(r.miss_fraction(), 5));
+  p.set_degraded_fraction(json::Fixed(r.degraded_fraction(), 5));
+  p.set_ok(r.ok);
+  p.set_degraded(r.degraded);
+  p.set_late(r.late);
+  p.set_lost(r.lost);
+  p.set_shed(r.shed);
+  p.set_deadline_exceeded(r.deadline_exceeded);
+  p.set_mean_batch_rows(json::Fixed(r.mean_batch_rows, 2));
+  p.set_mean_steps(json::Fixed(r.mean_steps, 2));
+  p.set_send_lag_p99_us(json::Fixed(r.send_lag_p99_us, 0));
+  p.set_server_p99_ms(json::Fixed(r.server.QuantileUs(0.99) / 1000.0, 3));
+  if (!r.error.empty()) p.set_error(r.error);
+  return p;
 }
 
 }  // namespace morphd::loadgen

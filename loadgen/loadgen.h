@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "loadgen/latency_histogram.h"
+#include "proto/results.pb.h"
 
 namespace morphd::loadgen {
 
@@ -75,7 +76,8 @@ std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& c
 // counts below the first failing one qualify.
 int Knee(const std::vector<LoadgenResult>& points, const CapacityCriteria& c, bool strict = false);
 
-// One line of JSON for a point.
-std::string PointJson(const LoadgenResult& r);
+// A point as its result message (proto/results.proto LoadgenPoint), figures to the digits they
+// are worth (ms to 1 us, fractions to 1e-5).
+proto::LoadgenPoint PointMessage(const LoadgenResult& r);
 
 }  // namespace morphd::loadgen

@@ -7,7 +7,7 @@ list(TRANSFORM MORPHD_PROTOS REPLACE "^${CMAKE_CURRENT_SOURCE_DIR}/(.*)\\.proto$
 configure_file(version.h.in ${PROJECT_BINARY_DIR}/proto/version.h @ONLY)
 
 morphd_library(proto THIN
-  SOURCES ${MORPHD_PROTOS} cli.cc textproto.cc logging.cc robot.cc wire.cc
+  SOURCES ${MORPHD_PROTOS} cli.cc json.cc textproto.cc logging.cc robot.cc wire.cc
   DEPS protobuf::libprotobuf spdlog::spdlog Threads::Threads PkgConfig::sodium
 )
 protobuf_generate(TARGET morphd_proto LANGUAGE cpp

@@ -12,6 +12,7 @@
 
 #include <fmt/format.h>
 
+#include "proto/json.h"
 #include "proto/textproto.h"
 #include "sim/eval/runner.h"
 #include "sim/world/world.h"
@@ -205,43 +206,55 @@ std::string TableText(const TableResult& t, const proto::EvalConfig& config) {
   return o;
 }
 
-std::string TableJson(const TableResult& t, const proto::EvalConfig& config) {
-  auto num = [](double v) {
-    if (std::isinf(v)) return std::string("\"inf\"");
-    if (std::isnan(v)) return std::string("null");
-    return fmt::format("{:.5g}", v);
-  };
-  std::string o = "{\n  \"controller\": \"" + config.controller() + "\",\n";
-  o += fmt::format("  \"seeds\": {}, \"duration_s\": {}, \"randomize\": {},\n", config.seeds(),
-                   config.duration(), config.randomize() ? "true" : "false");
-  o += fmt::format("  \"wall_s\": {}, \"sim_s\": {},\n  \"cells\": [\n", num(t.wall_s), num(t.sim_s));
-  for (size_t i = 0; i < t.cells.size(); ++i) {
-    const auto& c = t.cells[i];
-    o += fmt::format(
-        "    {{\"robot\": \"{}\", \"gait\": \"{}\", \"case\": \"{}\", \"axis\": {}, \"command\": {}, "
-        "\"slope_deg\": {}, \"seeds\": {}, \"survived\": {}, \"mean_velocity\": {}, "
-        "\"mean_error\": {}, \"worst_error\": {}, \"rms_error\": {}, \"gait_match\": {}, "
-        "\"gait_match_min\": {}, \"foot_slip\": {}, \"settle_cycles\": {}, \"action_rms\": {}, "
-        "\"pass\": {}, \"why\": \"{}\",\n     \"episodes\": [",
-        c.robot, c.gait, c.case_name, c.axis, num(c.command), num(c.slope_deg), c.seeds,
-        c.survived, num(c.mean_velocity), num(c.mean_error), num(c.worst_error), num(c.rms_error),
-        num(c.gait_match), num(c.gait_match_min), num(c.foot_slip), num(c.settle_cycles),
-        c.action_rms < 0 ? std::string("null") : num(c.action_rms), c.pass ? "true" : "false", c.why);
-    for (size_t e = 0; e < c.episodes.size(); ++e) {
-      const auto& ep = c.episodes[e];
-      o += fmt::format(
-          "{}\n      {{\"seed\": {}, \"ground_friction\": {}, \"joint_friction\": {}, "
-          "\"added_base_mass\": {}, \"survived\": {}, \"fall\": \"{}\", \"mean_velocity\": {}, "
-          "\"gait_match\": {}, \"action_rms\": {}}}",
-          e ? "," : "", ep.seed, num(ep.ground_friction), num(ep.joint_friction),
-          num(ep.added_base_mass), ep.survived ? "true" : "false", ep.fall_reason,
-          num(ep.mean_velocity), num(ep.gait_match),
-          ep.action_rms < 0 ? std::string("null") : num(ep.action_rms));
+proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& config) {
+  auto num = [](double v) { return json::Significant(v, 5); };
+  auto rms = [&](double v) { return v < 0 ? json::Null() : json::NumberOrNull(num(v)); };
+  proto::EvalTable out;
+  out.set_controller(config.controller());
+  out.set_seeds(config.seeds());
+  out.set_duration_s(config.duration());
+  out.set_randomize(config.randomize());
+  out.set_wall_s(num(t.wall_s));
+  out.set_sim_s(num(t.sim_s));
+  for (const auto& c : t.cells) {
+    proto::EvalCell* cell = out.add_cells();
+    cell->set_robot(c.robot);
+    cell->set_gait(c.gait);
+    cell->set_case_(c.case_name);
+    cell->set_axis(c.axis);
+    cell->set_command(num(c.command));
+    cell->set_slope_deg(num(c.slope_deg));
+    cell->set_seeds(c.seeds);
+    cell->set_survived(c.survived);
+    cell->set_mean_velocity(num(c.mean_velocity));
+    cell->set_mean_error(num(c.mean_error));
+    cell->set_worst_error(num(c.worst_error));
+    cell->set_rms_error(num(c.rms_error));
+    cell->set_gait_match(num(c.gait_match));
+    cell->set_gait_match_min(num(c.gait_match_min));
+    cell->set_foot_slip(num(c.foot_slip));
+    cell->set_settle_cycles(num(c.settle_cycles));
+    *cell->mutable_action_rms() = rms(c.action_rms);
+    cell->set_pass(c.pass);
+    cell->set_why(c.why);
+    for (const auto& e : c.episodes) {
+      proto::EvalEpisode* ep = cell->add_episodes();
+      ep->set_seed(static_cast<double>(e.seed));
+      ep->set_ground_friction(num(e.ground_friction));
+      ep->set_joint_friction(num(e.joint_friction));
+      ep->set_added_base_mass(num(e.added_base_mass));
+      ep->set_survived(e.survived);
+      ep->set_fall(e.fall_reason);
+      ep->set_mean_velocity(num(e.mean_velocity));
+      ep->set_gait_match(num(e.gait_match));
+      *ep->mutable_action_rms() = rms(e.action_rms);
     }
-    o += fmt::format("]}}{}\n", i + 1 < t.cells.size() ? "," : "");
   }
-  o += "  ]\n}\n";
-  return o;
+  return out;
+}
+
+std::string TableJson(const TableResult& t, const proto::EvalConfig& config) {
+  return json::Print(TableMessage(t, config)) + "\n";
 }
 
 }  // namespace morphd::eval

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "proto/expert.pb.h"
+#include "proto/results.pb.h"
 #include "sim/eval/controller.h"
 
 namespace morphd::eval {
@@ -66,6 +67,9 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
                           const FrequencyFn& frequency);
 
 std::string TableText(const TableResult& t, const proto::EvalConfig& config);
+// The table as its result message (proto/results.proto EvalTable; figures to 5 significant
+// digits) and as one line of JSON.
+proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& config);
 std::string TableJson(const TableResult& t, const proto::EvalConfig& config);
 
 }  // namespace morphd::eval

@@ -6,6 +6,8 @@
 
 #include "proto/dataset_file.h"
 #include "proto/expert.pb.h"
+#include "proto/json.h"
+#include "proto/results.pb.h"
 #include "proto/textproto.h"
 #include "sim/experts/collector.h"
 
@@ -51,18 +53,16 @@ int RunCollect(const std::vector<std::string>& args) {
                      t > 0 ? done / t : 0.0);
       }
     });
-    std::printf("{\"out\": \"%s\", \"samples\": %llu, \"existing\": %llu, \"episodes\": %llu, "
-                "\"falls\": %llu, \"wall_s\": %.1f, \"samples_per_s\": %.1f, \"cells\": {",
-                config.out().c_str(), static_cast<unsigned long long>(s.samples),
-                static_cast<unsigned long long>(s.existing),
-                static_cast<unsigned long long>(s.episodes),
-                static_cast<unsigned long long>(s.falls), s.wall_s, s.samples_per_s);
-    bool first = true;
-    for (const auto& [k, v] : s.per_cell) {
-      std::printf("%s\"%s\": %llu", first ? "" : ", ", k.c_str(), static_cast<unsigned long long>(v));
-      first = false;
-    }
-    std::printf("}}\n");
+    proto::CollectSummary out;
+    out.set_out(config.out());
+    out.set_samples(static_cast<double>(s.samples));
+    out.set_existing(static_cast<double>(s.existing));
+    out.set_episodes(static_cast<double>(s.episodes));
+    out.set_falls(static_cast<double>(s.falls));
+    out.set_wall_s(json::Fixed(s.wall_s, 1));
+    out.set_samples_per_s(json::Fixed(s.samples_per_s, 1));
+    for (const auto& [k, v] : s.per_cell) (*out.mutable_cells())[k] = static_cast<double>(v);
+    std::printf("%s\n", json::Print(out).c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "morphd collect: %s\n", e.what());
     return 1;

@@ -35,6 +35,7 @@
 #include <vector>
 
 #include "proto/farm.pb.h"
+#include "proto/results.pb.h"
 #include "sim/eval/metrics.h"
 #include "loadgen/latency_histogram.h"
 
@@ -112,6 +113,8 @@ FarmReport RunFarm(const proto::FarmConfig& config);
 // Checks `config` as RunFarm does (throws ConfigError), without running anything.
 void ValidateFarmConfig(const proto::FarmConfig& config);
 
+// The report as its result message (proto/results.proto FarmResult) and as one line of JSON.
+proto::FarmResult FarmMessage(const FarmReport& report);
 std::string FarmJson(const FarmReport& report);
 std::string FarmSummary(const FarmReport& report);
 // The latency distribution (percentile plot, log-scaled tail) overall and per robot kind.

@@ -7,90 +7,126 @@
 #include <string>
 #include <thread>
 
+#include "proto/json.h"
 #include "sim/farm/farm.h"
 
 namespace morphd::farm {
 
 namespace {
 
-std::string Num(double v) {
-  if (!std::isfinite(v) || v >= LatencyHistogram::kMissingUs / 1000.0) return "null";
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
+double Num(double v) { return json::Significant(v, 6); }
+
+// A latency in ms: null among the never-answered (the histogram's missing bucket).
+google::protobuf::Value Ms(double v) {
+  return json::NumberOrNull(Num(v), LatencyHistogram::kMissingUs / 1000.0);
 }
 
-std::string Str(const std::string& s) {
-  std::string o = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') o += '\\';
-    if (static_cast<unsigned char>(ch) < 0x20) continue;
-    o += ch;
+void Latency(const LatencyHistogram& h, proto::LatencySummary* out) {
+  *out->mutable_p50_ms() = Ms(h.QuantileMs(0.5));
+  *out->mutable_p90_ms() = Ms(h.QuantileMs(0.9));
+  *out->mutable_p99_ms() = Ms(h.QuantileMs(0.99));
+  *out->mutable_p99_9_ms() = Ms(h.QuantileMs(0.999));
+  *out->mutable_max_ms() = h.missing() ? json::Null() : Ms(h.max_us() / 1000.0);
+  *out->mutable_max_measured_ms() = Ms(h.max_us() / 1000.0);
+  *out->mutable_mean_measured_ms() = Ms(h.mean_us() / 1000.0);
+  out->set_count(static_cast<double>(h.count()));
+  out->set_never_answered(static_cast<double>(h.missing()));
+}
+
+void Run(const FarmReport& r, proto::FarmRun* out) {
+  out->set_clock(r.clock);
+  out->set_duration_s(r.duration_s);
+  out->set_wall_s(Num(r.wall_s));
+  out->set_robots(static_cast<int>(r.robots.size()));
+  out->set_deadline_ms(r.deadline_ms);
+  out->set_server(r.server);
+  out->set_model(r.model);
+  out->set_trained_model(r.trained_model);
+  out->set_sampler(r.sampler);
+  out->set_cpus(static_cast<int>(std::thread::hardware_concurrency()));
+  proto::FarmFaultsResult* f = out->mutable_faults();
+  f->set_loss(r.faults.loss());
+  f->set_delay_ms(r.faults.delay_ms());
+  f->set_jitter_ms(r.faults.jitter_ms());
+  f->set_restart_at_s(Num(r.restart_at_s));
+  f->set_restart_down_s(Num(r.restart_down_s));
+  f->set_server_restarts(r.server_restarts);
+}
+
+void Overall(const FarmReport& r, proto::FarmOverall* out) {
+  out->set_ticks(r.ticks);
+  out->set_sent(r.sent);
+  out->set_answered(r.answered);
+  out->set_late(r.late);
+  out->set_lost(r.lost);
+  out->set_no_session(r.no_session);
+  out->set_miss_fraction(Num(r.miss_fraction()));
+  out->set_holds(r.holds);
+  out->set_crouches(r.crouches);
+  out->set_resumes(r.resumes);
+  out->set_tilt_stops(r.tilt_stops);
+  out->set_falls(r.falls);
+  *out->mutable_kept_real_time() =
+      r.clock == "realtime" ? json::Bool(r.kept_real_time) : json::Null();
+  Latency(r.rtt, out->mutable_rtt());
+}
+
+void Robot(const FarmRobotReport& b, proto::FarmRobotResult* out) {
+  const auto& m = b.metrics;
+  out->set_name(b.name);
+  out->set_robot(b.robot);
+  out->set_ticks(b.ticks);
+  out->set_sent(b.sent);
+  out->set_answered(b.answered);
+  out->set_late(b.late);
+  out->set_refused(b.refused);
+  out->set_lost(b.lost);
+  out->set_no_session(b.no_session);
+  out->set_not_asked(b.not_asked);
+  out->set_fault_dropped_out(b.fault_dropped_out);
+  out->set_fault_dropped_back(b.fault_dropped_back);
+  out->set_session_sent(b.session_sent);
+  out->set_session_answered(b.session_answered);
+  out->set_sessions(b.sessions);
+  Latency(b.rtt, out->mutable_rtt());
+  out->set_holds(b.holds);
+  out->set_crouches(b.crouches);
+  out->set_resumes(b.resumes);
+  out->set_tilt_stops(b.tilt_stops);
+  out->set_rejected_actions(b.rejected_actions);
+  out->set_clamped_joints(b.clamped_joints);
+  out->set_rate_limited_joints(b.rate_limited_joints);
+  out->set_active_ticks(b.active_ticks);
+  out->set_falls(b.falls);
+  out->set_fall_reason(b.fall_reason);
+  out->set_first_fall_s(Num(m.survived ? -1.0 : m.fall_time));
+  out->set_survived(m.survived);
+  out->set_distance_m(Num(b.distance_m));
+  proto::FarmTracking* t = out->mutable_tracking();
+  t->set_steady_ticks(m.n_steady_ticks);
+  for (int i = 0; i < 3; ++i) {
+    t->add_mean_command(Num(m.mean_command[i]));
+    t->add_mean_velocity(Num(m.mean_velocity[i]));
+    t->add_rms_error(Num(m.rms_error[i]));
   }
-  return o + "\"";
-}
-
-std::string LatencyJson(const LatencyHistogram& h) {
-  std::ostringstream os;
-  os << "{\"p50_ms\": " << Num(h.QuantileMs(0.5)) << ", \"p90_ms\": " << Num(h.QuantileMs(0.9))
-     << ", \"p99_ms\": " << Num(h.QuantileMs(0.99)) << ", \"p99_9_ms\": " << Num(h.QuantileMs(0.999))
-     << ", \"max_ms\": " << Num(h.missing() ? 1e300 : h.max_us() / 1000.0)
-     << ", \"max_measured_ms\": " << Num(h.max_us() / 1000.0) << ", \"mean_measured_ms\": "
-     << Num(h.mean_us() / 1000.0) << ", \"count\": " << h.count() << ", \"never_answered\": "
-     << h.missing() << "}";
-  return os.str();
+  t->set_gait_match(Num(m.gait_match));
+  out->set_sim_time_s(Num(b.sim_time_s));
+  out->set_world_lag_p99_ms(Num(b.world_lag_p99_ms));
+  out->set_world_lag_max_ms(Num(b.world_lag_max_ms));
+  out->set_tick_lag_p99_ms(Num(b.tick_lag_p99_ms));
 }
 
 }  // namespace
 
-std::string FarmJson(const FarmReport& r) {
-  std::ostringstream os;
-  os << "{\"farm\": {\"clock\": " << Str(r.clock) << ", \"duration_s\": " << r.duration_s
-     << ", \"wall_s\": " << Num(r.wall_s) << ", \"robots\": " << r.robots.size()
-     << ", \"deadline_ms\": " << r.deadline_ms << ", \"server\": " << Str(r.server)
-     << ", \"model\": " << Str(r.model) << ", \"trained_model\": " << (r.trained_model ? "true" : "false")
-     << ", \"sampler\": " << Str(r.sampler) << ", \"cpus\": " << std::thread::hardware_concurrency()
-     << ", \"faults\": {\"loss\": " << r.faults.loss() << ", \"delay_ms\": " << r.faults.delay_ms()
-     << ", \"jitter_ms\": " << r.faults.jitter_ms() << ", \"restart_at_s\": " << Num(r.restart_at_s)
-     << ", \"restart_down_s\": " << Num(r.restart_down_s) << ", \"server_restarts\": "
-     << r.server_restarts << "}},\n \"overall\": {\"ticks\": " << r.ticks << ", \"sent\": " << r.sent
-     << ", \"answered\": " << r.answered << ", \"late\": " << r.late << ", \"lost\": " << r.lost
-     << ", \"no_session\": " << r.no_session << ", \"miss_fraction\": " << Num(r.miss_fraction())
-     << ", \"holds\": " << r.holds << ", \"crouches\": " << r.crouches << ", \"resumes\": "
-     << r.resumes << ", \"tilt_stops\": " << r.tilt_stops << ", \"falls\": " << r.falls
-     << ", \"kept_real_time\": " << (r.clock == "realtime" ? (r.kept_real_time ? "true" : "false") : "null")
-     << ", \"rtt\": " << LatencyJson(r.rtt) << "},\n \"per_robot\": [";
-  for (size_t i = 0; i < r.robots.size(); ++i) {
-    const auto& b = r.robots[i];
-    const auto& m = b.metrics;
-    os << (i ? ",\n  " : "\n  ") << "{\"name\": " << Str(b.name) << ", \"robot\": " << Str(b.robot)
-       << ", \"ticks\": " << b.ticks << ", \"sent\": " << b.sent << ", \"answered\": " << b.answered
-       << ", \"late\": " << b.late << ", \"refused\": " << b.refused << ", \"lost\": " << b.lost
-       << ", \"no_session\": " << b.no_session << ", \"not_asked\": " << b.not_asked
-       << ", \"fault_dropped_out\": " << b.fault_dropped_out << ", \"fault_dropped_back\": "
-       << b.fault_dropped_back << ", \"session_sent\": " << b.session_sent
-       << ", \"session_answered\": " << b.session_answered << ", \"sessions\": " << b.sessions
-       << ", \"rtt\": " << LatencyJson(b.rtt) << ", \"holds\": " << b.holds
-       << ", \"crouches\": " << b.crouches << ", \"resumes\": " << b.resumes
-       << ", \"tilt_stops\": " << b.tilt_stops << ", \"rejected_actions\": " << b.rejected_actions
-       << ", \"clamped_joints\": " << b.clamped_joints << ", \"rate_limited_joints\": "
-       << b.rate_limited_joints << ", \"active_ticks\": " << b.active_ticks
-       << ", \"falls\": " << b.falls << ", \"fall_reason\": " << Str(b.fall_reason)
-       << ", \"first_fall_s\": " << Num(m.survived ? -1.0 : m.fall_time)
-       << ", \"survived\": " << (m.survived ? "true" : "false") << ", \"distance_m\": "
-       << Num(b.distance_m) << ", \"tracking\": {\"steady_ticks\": " << m.n_steady_ticks
-       << ", \"mean_command\": [" << Num(m.mean_command[0]) << ", " << Num(m.mean_command[1]) << ", "
-       << Num(m.mean_command[2]) << "], \"mean_velocity\": [" << Num(m.mean_velocity[0]) << ", "
-       << Num(m.mean_velocity[1]) << ", " << Num(m.mean_velocity[2]) << "], \"rms_error\": ["
-       << Num(m.rms_error[0]) << ", " << Num(m.rms_error[1]) << ", " << Num(m.rms_error[2])
-       << "], \"gait_match\": " << Num(m.gait_match) << "}, \"sim_time_s\": " << Num(b.sim_time_s)
-       << ", \"world_lag_p99_ms\": " << Num(b.world_lag_p99_ms) << ", \"world_lag_max_ms\": "
-       << Num(b.world_lag_max_ms) << ", \"tick_lag_p99_ms\": " << Num(b.tick_lag_p99_ms) << "}";
-  }
-  os << "]}\n";
-  return os.str();
+proto::FarmResult FarmMessage(const FarmReport& r) {
+  proto::FarmResult out;
+  Run(r, out.mutable_farm());
+  Overall(r, out.mutable_overall());
+  for (const auto& b : r.robots) Robot(b, out.add_per_robot());
+  return out;
 }
+
+std::string FarmJson(const FarmReport& r) { return json::Print(FarmMessage(r)) + "\n"; }
 
 std::string FarmSummary(const FarmReport& r) {
   std::ostringstream os;

@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include "proto/cli.h"
+#include "proto/json.h"
+#include "proto/results.pb.h"
 #include "proto/sim.pb.h"
 #include "proto/textproto.h"
 #include "sim/world/motions.h"
@@ -86,23 +88,27 @@ Creep MeasureCreep(const proto::RobotDescription& robot, double slope, double dt
   return c;
 }
 
-std::string Num(double v) {
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
+double Num(double v) { return json::Significant(v, 6); }
+
+proto::SimTiming TimingMessage(const Timing& t) {
+  proto::SimTiming out;
+  out.set_rtf(Num(t.rtf));
+  out.set_sim_s(Num(t.sim_s));
+  out.set_wall_s(Num(t.wall_s));
+  out.set_tick_p99_ms(Num(t.tick_p99_ms));
+  out.set_tick_max_ms(Num(t.tick_max_ms));
+  out.set_fallen(t.fallen);
+  out.set_distance_x_m(Num(t.distance_m));
+  return out;
 }
 
-std::string TimingJson(const Timing& t) {
-  return "{\"rtf\": " + Num(t.rtf) + ", \"sim_s\": " + Num(t.sim_s) + ", \"wall_s\": " +
-         Num(t.wall_s) + ", \"tick_p99_ms\": " + Num(t.tick_p99_ms) + ", \"tick_max_ms\": " +
-         Num(t.tick_max_ms) + ", \"fallen\": " + (t.fallen ? "true" : "false") +
-         ", \"distance_x_m\": " + Num(t.distance_m) + "}";
-}
-
-std::string CreepJson(const Creep& c) {
-  return "{\"settle_m\": " + Num(c.settle_m) + ", \"creep_m\": " + Num(c.creep_m) +
-         ", \"fallen\": " + (c.fallen ? "true" : "false") + ", \"wall_s\": " + Num(c.wall_s) + "}";
+proto::SimCreep CreepMessage(const Creep& c) {
+  proto::SimCreep out;
+  out.set_settle_m(Num(c.settle_m));
+  out.set_creep_m(Num(c.creep_m));
+  out.set_fallen(c.fallen);
+  out.set_wall_s(Num(c.wall_s));
+  return out;
 }
 
 double LoadAverage() {
@@ -131,13 +137,14 @@ int RunSimBench(const std::vector<std::string>& args) {
     for (std::string r; std::getline(ss, r, ',');)
       if (!r.empty()) robots.push_back(r);
     const double dt = cfg.physics_dt(), ref = cfg.reference_dt();
-    std::ostringstream js;
-    js << "{\"bench\": \"sim\", \"integrator\": \"fixed-step semi-explicit Euler\", "
-       << "\"physics_dt_s\": " << Num(dt) << ", \"reference_dt_s\": " << Num(ref)
-       << ", \"trot\": \"open-loop sinusoidal diagonal-pair trot (sim/world/motions.h), not a "
-          "controller\", \"cores\": 1, \"load_average_start\": "
-       << Num(LoadAverage()) << ", \"robots\": {";
-    bool first = true;
+    proto::SimBench out;
+    out.set_bench("sim");
+    out.set_integrator("fixed-step semi-explicit Euler");
+    out.set_physics_dt_s(Num(dt));
+    out.set_reference_dt_s(Num(ref));
+    out.set_trot("open-loop sinusoidal diagonal-pair trot (sim/world/motions.h), not a controller");
+    out.set_cores(1);
+    out.set_load_average_start(Num(LoadAverage()));
     for (const auto& name : robots) {
       const auto robot = LoadRobot(name);
       std::fprintf(stderr, "bench sim: %s ...\n", name.c_str());
@@ -147,24 +154,25 @@ int RunSimBench(const std::vector<std::string>& args) {
       const Timing trot_ref = Measure(robot, Motion::kTrot, ref, cfg.reference_seconds());
       const Creep creep = MeasureCreep(robot, cfg.slope(), dt, cfg.seconds());
       const Creep creep_ref = MeasureCreep(robot, cfg.slope(), ref, cfg.seconds());
-      js << (first ? "" : ", ") << "\"" << name << "\": {"
-         << "\"stand\": " << TimingJson(stand) << ", \"trot\": " << TimingJson(trot)
-         << ", \"stand_reference\": " << TimingJson(stand_ref)
-         << ", \"trot_reference\": " << TimingJson(trot_ref)
-         << ", \"stand_rtf_ratio_to_reference\": " << Num(stand.rtf / stand_ref.rtf)
-         << ", \"trot_rtf_ratio_to_reference\": " << Num(trot.rtf / trot_ref.rtf)
-         << ", \"slope_deg\": " << Num(cfg.slope())
-         << ", \"creep\": " << CreepJson(creep) << ", \"creep_reference\": " << CreepJson(creep_ref)
-         << ", \"creep_error_m\": " << Num(std::abs(creep.creep_m - creep_ref.creep_m))
-         << ", \"final_position_error_m\": " << Num((creep.final - creep_ref.final).norm())
-         << "}";
-      first = false;
+      proto::SimRobotBench& r = (*out.mutable_robots())[name];
+      *r.mutable_stand() = TimingMessage(stand);
+      *r.mutable_trot() = TimingMessage(trot);
+      *r.mutable_stand_reference() = TimingMessage(stand_ref);
+      *r.mutable_trot_reference() = TimingMessage(trot_ref);
+      r.set_stand_rtf_ratio_to_reference(Num(stand.rtf / stand_ref.rtf));
+      r.set_trot_rtf_ratio_to_reference(Num(trot.rtf / trot_ref.rtf));
+      r.set_slope_deg(Num(cfg.slope()));
+      *r.mutable_creep() = CreepMessage(creep);
+      *r.mutable_creep_reference() = CreepMessage(creep_ref);
+      r.set_creep_error_m(Num(std::abs(creep.creep_m - creep_ref.creep_m)));
+      r.set_final_position_error_m(Num((creep.final - creep_ref.final).norm()));
     }
-    js << "}, \"load_average_end\": " << Num(LoadAverage()) << "}";
-    std::printf("%s\n", js.str().c_str());
+    out.set_load_average_end(Num(LoadAverage()));
+    const std::string js = json::Print(out);
+    std::printf("%s\n", js.c_str());
     if (!cfg.json().empty()) {
       std::ofstream f(cfg.json());
-      if (!(f << js.str() << "\n")) throw std::runtime_error("cannot write " + cfg.json());
+      if (!(f << js << "\n")) throw std::runtime_error("cannot write " + cfg.json());
     }
     return 0;
   } catch (const std::exception& e) {

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <string>
 
+#include "proto/json.h"
+#include "proto/results.pb.h"
 #include "proto/sim.pb.h"
 #include "proto/textproto.h"
 #include "sim/world/bench.h"
@@ -108,27 +110,36 @@ int RunSim(const std::vector<std::string>& args) {
     sum.seconds = world.reading().time;
     sum.end = world.reading().base_pos_world;
     const auto& dr = world.randomization();
-    std::ostringstream js;
-    js << "{\"robot\": \"" << cfg.robot() << "\", \"slope_deg\": " << cfg.slope()
-       << ", \"motion\": \"" << cfg.motion() << "\", \"seed\": " << cfg.seed()
-       << ", \"sim_seconds\": " << sum.seconds << ", \"wall_seconds\": " << sum.wall
-       << ", \"real_time_factor\": " << sum.seconds / sum.wall
-       << ", \"height_min\": " << sum.height_min << ", \"height_max\": " << sum.height_max
-       << ", \"tilt_max_rad\": " << sum.tilt_max
-       << ", \"displacement_m\": [" << (sum.end - sum.start).x() << ", "
-       << (sum.end - sum.start).y() << ", " << (sum.end - sum.start).z() << "]"
-       << ", \"max_joint_limit_violation_rad\": " << sum.max_q_violation
-       << ", \"fallen\": " << (sum.fallen ? "true" : "false") << ", \"fall_reason\": \""
-       << sum.fall_reason << "\", \"fall_time\": " << sum.fall_time
-       << ", \"randomization\": {\"ground_friction\": " << dr.ground_friction
-       << ", \"joint_friction\": " << dr.joint_friction << ", \"restitution\": " << dr.restitution
-       << ", \"added_base_mass\": " << dr.added_base_mass << ", \"com_offset\": ["
-       << dr.com_offset.x() << ", " << dr.com_offset.y() << ", " << dr.com_offset.z()
-       << "], \"push_magnitude\": " << dr.push_magnitude << ", \"push_duration\": "
-       << dr.push_duration << ", \"push_interval\": " << dr.push_interval << "}}";
-    std::printf("%s\n", js.str().c_str());
+    auto num = [](double v) { return json::Significant(v, 6); };
+    proto::SimRun out;
+    out.set_robot(cfg.robot());
+    out.set_slope_deg(num(cfg.slope()));
+    out.set_motion(cfg.motion());
+    out.set_seed(static_cast<double>(cfg.seed()));
+    out.set_sim_seconds(num(sum.seconds));
+    out.set_wall_seconds(num(sum.wall));
+    out.set_real_time_factor(num(sum.seconds / sum.wall));
+    out.set_height_min(num(sum.height_min));
+    out.set_height_max(num(sum.height_max));
+    out.set_tilt_max_rad(num(sum.tilt_max));
+    for (int i = 0; i < 3; ++i) out.add_displacement_m(num((sum.end - sum.start)[i]));
+    out.set_max_joint_limit_violation_rad(num(sum.max_q_violation));
+    out.set_fallen(sum.fallen);
+    out.set_fall_reason(sum.fall_reason);
+    out.set_fall_time(num(sum.fall_time));
+    proto::SimRandomization* rnd = out.mutable_randomization();
+    rnd->set_ground_friction(num(dr.ground_friction));
+    rnd->set_joint_friction(num(dr.joint_friction));
+    rnd->set_restitution(num(dr.restitution));
+    rnd->set_added_base_mass(num(dr.added_base_mass));
+    for (int i = 0; i < 3; ++i) rnd->add_com_offset(num(dr.com_offset[i]));
+    rnd->set_push_magnitude(num(dr.push_magnitude));
+    rnd->set_push_duration(num(dr.push_duration));
+    rnd->set_push_interval(num(dr.push_interval));
+    const std::string js = json::Print(out);
+    std::printf("%s\n", js.c_str());
     if (!cfg.json().empty()) {
-      std::ofstream(cfg.json()) << js.str() << "\n";
+      std::ofstream(cfg.json()) << js << "\n";
     }
     if (!cfg.render().empty()) {
       const Image img = RenderStrip(frames, cfg.slope(), ep.robot.profile().body_length());

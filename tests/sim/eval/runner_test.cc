@@ -1,5 +1,6 @@
 #include "sim/eval/runner.h"
 
+#include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
 
 #include "sim/eval/table.h"
@@ -131,9 +132,15 @@ TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
   int survived = 0;
   for (const auto& e : c.episodes) survived += e.survived;
   EXPECT_EQ(survived, c.survived);
-  const std::string json = TableJson(t, config);
-  EXPECT_NE(json.find("\"episodes\": ["), std::string::npos);
-  EXPECT_NE(json.find("{\"seed\": " + std::to_string(config.seed() + 2)), std::string::npos);
+  // The JSON reads back as its schema (proto/results.proto), the episodes in seed order.
+  proto::EvalTable back;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(TableJson(t, config), &back).ok());
+  ASSERT_EQ(back.cells_size(), 1);
+  EXPECT_EQ(back.cells(0).case_(), "flat");
+  EXPECT_EQ(back.cells(0).survived(), c.survived);
+  ASSERT_EQ(back.cells(0).episodes_size(), 3);
+  EXPECT_EQ(back.cells(0).episodes(2).seed(), static_cast<double>(config.seed() + 2));
+  EXPECT_TRUE(back.cells(0).episodes(2).action_rms().has_null_value());  // not measured
 }
 
 }  // namespace

@@ -5,6 +5,10 @@
 // by the watchdog (hold -> crouch -> blend back) and by the sessions (reconnect).
 #include "sim/farm/farm.h"
 
+#include <set>
+#include <string>
+
+#include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
 
 #include "server/cli.h"
@@ -80,9 +84,16 @@ TEST_F(FarmTest, LockstepRobotsGetEveryActionWithinTheDeadline) {
   EXPECT_EQ(rep.sent, 450u);
   EXPECT_EQ(rep.answered, 450u);
   EXPECT_EQ(rep.rtt.count(), 450u);
-  const std::string json = FarmJson(rep);
-  EXPECT_NE(json.find("\"per_robot\""), std::string::npos);
-  EXPECT_NE(json.find("\"name\": \"stoch4#0\""), std::string::npos);
+  // The JSON reads back as its schema (proto/results.proto): counts as numbers, names escaped.
+  proto::FarmResult back;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(FarmJson(rep), &back).ok());
+  ASSERT_EQ(back.per_robot_size(), 3);
+  std::set<std::string> names;
+  for (const auto& r : back.per_robot()) names.insert(r.name());
+  EXPECT_EQ(names, (std::set<std::string>{"go1#0", "stoch4#0", "stoch5#0"}));
+  EXPECT_EQ(back.overall().sent(), 450);
+  EXPECT_EQ(back.overall().rtt().count(), 450);
+  EXPECT_TRUE(back.overall().kept_real_time().has_null_value());  // lockstep
   EXPECT_NE(LatencySvg(rep).find("<polyline"), std::string::npos);
 }
 
