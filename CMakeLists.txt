@@ -33,6 +33,7 @@ find_package(Protobuf 3.21 REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
 find_package(Simbody 3.7 REQUIRED CONFIG)
+find_package(PNG 1.6 REQUIRED)  # sim/world/png.cc: rendered frames
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(sodium REQUIRED IMPORTED_TARGET libsodium)
 # TLS 1.3 on the control plane (libssl-dev).

@@ -14,7 +14,7 @@ JOBS="${MORPHD_JOBS:-$(nproc)}"
 PACKAGES=(
   cmake ninja-build g++ pkg-config git
   libprotobuf-dev protobuf-compiler libeigen3-dev libsimbody-dev
-  libspdlog-dev libfmt-dev libasio-dev libsodium-dev libssl-dev python3
+  libspdlog-dev libfmt-dev libasio-dev libsodium-dev libssl-dev python3 libpng-dev
   libgtest-dev libgmock-dev
 )
 

@@ -1,6 +1,5 @@
-// A minimal PNG writer: 8-bit RGB, no filtering, zlib stream of stored (uncompressed) deflate
-// blocks, so it needs neither zlib nor libpng. Files are larger than a compressed PNG (3 bytes
-// per pixel plus ~0.1 %) and open in every viewer.
+// PNG files of rendered frames (render.h): 8-bit RGB images written by Debian's libpng
+// (simplified API, libpng 1.6), with its default filtering and zlib compression.
 #pragma once
 
 #include <cstdint>
@@ -19,13 +18,13 @@ struct Image {
   uint32_t Get(int x, int y) const;
 };
 
-// The PNG file's bytes for `image`.
+// The PNG file's bytes for `image`. Throws std::runtime_error for an empty image or one whose
+// pixel buffer does not match its size, and with libpng's message if it fails.
 std::vector<uint8_t> EncodePng(const Image& image);
+// The image in a PNG file's bytes (any PNG libpng reads, converted to 8-bit RGB). Throws
+// std::runtime_error with libpng's message for bytes that are not a PNG.
+Image DecodePng(const std::vector<uint8_t>& bytes);
 // Writes `image` to `path`. Throws std::runtime_error naming the path on failure.
 void WritePng(const Image& image, const std::string& path);
-
-// CRC-32 (ISO 3309, as PNG uses) and Adler-32 (as zlib uses), exposed for tests.
-uint32_t Crc32(const uint8_t* data, size_t n, uint32_t crc = 0);
-uint32_t Adler32(const uint8_t* data, size_t n);
 
 }  // namespace morphd::sim

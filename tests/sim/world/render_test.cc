@@ -14,16 +14,10 @@ namespace {
 
 using RenderTest = testing::LogCheckedTest;
 
-TEST_F(RenderTest, ChecksumsMatchTheirStandards) {
-  const char* s = "123456789";
-  EXPECT_EQ(Crc32(reinterpret_cast<const uint8_t*>(s), 9), 0xCBF43926u);
-  const char* w = "Wikipedia";
-  EXPECT_EQ(Adler32(reinterpret_cast<const uint8_t*>(w), 9), 0x11E60398u);
-}
-
-TEST_F(RenderTest, PngHasSignatureChunksAndStoredBlocks) {
-  Image img(300, 250, 0x123456);  // > 65535 raw bytes: several stored blocks
+TEST_F(RenderTest, PngIsAPngAndReadsBackPixelForPixel) {
+  Image img(300, 250, 0x123456);
   img.Set(1, 2, 0xFF0000);
+  for (int x = 0; x < 300; ++x) img.Set(x, 100 + x % 7, 0x00FF00 + x);  // some structure
   EXPECT_EQ(img.Get(1, 2), 0xFF0000u);
   EXPECT_EQ(img.Get(0, 0), 0x123456u);
   const auto png = EncodePng(img);
@@ -34,14 +28,20 @@ TEST_F(RenderTest, PngHasSignatureChunksAndStoredBlocks) {
   EXPECT_EQ(png[16 + 3], 44);   // width 300 = 0x12C
   EXPECT_EQ(png[16 + 2], 1);
   EXPECT_EQ(png[20 + 3], 250);  // height
-  // Size: raw scanlines + per-block 5 bytes + zlib 6 + chunks.
-  const size_t raw = 250 * (300 * 3 + 1);
-  const size_t blocks = (raw + 65534) / 65535;
-  EXPECT_EQ(png.size(), 8 + 25 + (12 + 2 + raw + 5 * blocks + 4) + 12);
-  // The IHDR chunk's CRC covers its type and data.
-  const uint32_t crc = (uint32_t{png[29]} << 24) | (uint32_t{png[30]} << 16) |
-                       (uint32_t{png[31]} << 8) | png[32];
-  EXPECT_EQ(crc, Crc32(png.data() + 12, 17));
+  EXPECT_LT(png.size(), img.rgb.size() / 10);  // compressed (the old stored writer: 100.1 %)
+  const Image back = DecodePng(png);
+  EXPECT_EQ(back.width, 300);
+  EXPECT_EQ(back.height, 250);
+  EXPECT_EQ(back.rgb, img.rgb);
+}
+
+TEST_F(RenderTest, PngRefusesEmptyImagesAndNonPngBytes) {
+  EXPECT_THROW(EncodePng(Image{}), std::runtime_error);
+  Image bad(4, 4);
+  bad.rgb.resize(5);
+  EXPECT_THROW(EncodePng(bad), std::runtime_error);
+  EXPECT_THROW(DecodePng({1, 2, 3, 4}), std::runtime_error);
+  EXPECT_THROW(WritePng(Image(2, 2), "no-such-folder-for-the-png-test/x.png"), std::runtime_error);
 }
 
 TEST_F(RenderTest, StripShowsTerrainTrunkAndFeet) {
