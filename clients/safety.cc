@@ -114,23 +114,8 @@ void SafetyController::Enter(SafetyState s, double now_s, const char* why) {
             why);
 }
 
-const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
-                                           const obs::Action* answer) {
-  ++counters_.ticks;
-  bool state_ok = in.state_ok;
-  for (double v : in.q) state_ok = state_ok && std::isfinite(v);
-  state_ok = state_ok && std::isfinite(in.roll) && std::isfinite(in.pitch);
-  if (!started_) {
-    prev_ = state_ok ? in.q : default_;
-    started_ = true;
-    state_ = SafetyState::kStandUp;
-    state_since_ = now_s;
-    from_ = prev_;
-    ++counters_.entered[static_cast<int>(state_.load())];
-    log_->info("start at t={:.3f}s: stand_up, moving to the default posture", now_s);
-  }
-
-  // The answer: accepted only when finite and in range; never reaches a motor otherwise.
+bool SafetyController::TakeAnswer(double now_s, const obs::Action* answer) {
+  // Accepted only when finite and in range; never reaches a motor otherwise.
   const bool got = answer != nullptr && Accept(*answer);
   if (got) {
     for (int j = 0; j < kNumJoints; ++j) policy_[j] = default_[j] + (*answer)[j];
@@ -139,8 +124,10 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
   } else {
     ++counters_.unanswered;
   }
+  return got;
+}
 
-  // Transitions.
+void SafetyController::Transition(double now_s, const SafetyInput& in, bool state_ok, bool got) {
   const double t = now_s - state_since_;
   if (state_ != SafetyState::kStopped) {
     if (!state_ok) {
@@ -190,8 +177,10 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
     case SafetyState::kStopped:
       break;
   }
+}
 
-  // Targets for the state we are in.
+JointArray SafetyController::Target(double now_s, const SafetyInput& in, bool state_ok,
+                                    bool* damping_out) {
   const double ts = now_s - state_since_;
   const bool damping_mode = config_.safe_mode() == proto::SAFE_DAMPING;
   JointArray target = prev_;
@@ -253,7 +242,11 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
       damping = true;
       break;
   }
+  *damping_out = damping;
+  return target;
+}
 
+void SafetyController::Send(const JointArray& target, bool damping) {
   // Limits, then rate limit, then limits again (the previous target may lie outside them).
   for (int j = 0; j < kNumJoints; ++j) {
     const double step = step_[j];
@@ -278,6 +271,28 @@ const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
   }
   cmd_.damping = damping;
   prev_ = cmd_.q;
+}
+
+const JointCommand& SafetyController::Step(double now_s, const SafetyInput& in,
+                                           const obs::Action* answer) {
+  ++counters_.ticks;
+  bool state_ok = in.state_ok;
+  for (double v : in.q) state_ok = state_ok && std::isfinite(v);
+  state_ok = state_ok && std::isfinite(in.roll) && std::isfinite(in.pitch);
+  if (!started_) {
+    prev_ = state_ok ? in.q : default_;
+    started_ = true;
+    state_ = SafetyState::kStandUp;
+    state_since_ = now_s;
+    from_ = prev_;
+    ++counters_.entered[static_cast<int>(state_.load())];
+    log_->info("start at t={:.3f}s: stand_up, moving to the default posture", now_s);
+  }
+  const bool got = TakeAnswer(now_s, answer);
+  Transition(now_s, in, state_ok, got);
+  bool damping = false;
+  const JointArray target = Target(now_s, in, state_ok, &damping);
+  Send(target, damping);
   ++counters_.ticks_in[static_cast<int>(state_.load())];
   return cmd_;
 }

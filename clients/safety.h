@@ -99,6 +99,12 @@ class SafetyController {
   bool Accept(const obs::Action& a);
   bool AtDefault() const;  // last targets at the default posture
   double RampTotal() const;  // s from kRampToSafe to kSafe (settle + ramp when crouching)
+  // The four parts of Step, in order: take this tick's answer (true if accepted), move the
+  // state machine, the targets of the state it is in, and those targets limited into cmd_.
+  bool TakeAnswer(double now_s, const obs::Action* answer);
+  void Transition(double now_s, const SafetyInput& in, bool state_ok, bool got);
+  JointArray Target(double now_s, const SafetyInput& in, bool state_ok, bool* damping);
+  void Send(const JointArray& target, bool damping);
 
   proto::SafetyConfig config_;
   JointArray default_{}, crouch_{}, lower_{}, upper_{};  // rad

@@ -118,6 +118,161 @@ std::string Handshake(const LoadgenConfig& c, int index, sockaddr_in server, Rob
   return "";
 }
 
+// A robot's in-flight ring and its synthetic, plausible observation (fixed per robot; the
+// server does not care what it says).
+void PrepareRobot(std::mt19937_64& rng, Robot* r) {
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  r->intended_ns.reset(new std::atomic<int64_t>[kRing]);
+  r->slot_seq.reset(new std::atomic<uint64_t>[kRing]);
+  for (int k = 0; k < kRing; ++k) {
+    r->intended_ns[k].store(0);
+    r->slot_seq[k].store(0);
+  }
+  for (int t = 0; t < obs::kHistoryLength; ++t)
+    for (int j = 0; j < obs::kStepDim; ++j)
+      r->obs.add_history(j == 2 ? -1.f : static_cast<float>(0.2 * (u01(rng) - 0.5)));
+  r->obs.add_command(0.5f);
+  r->obs.add_command(0.f);
+  r->obs.add_command(0.f);
+  r->obs.add_gait(0.5f);
+  r->obs.add_gait(0.f);
+  r->obs.add_gait(0.f);
+}
+
+// When the run's sends are due, and what counts as measured and in time.
+struct Schedule {
+  Clock::time_point t0, measure_from, t_end;
+  int64_t measure_from_ns = 0;
+  int64_t usable_ns = 0;
+  double period = 0;
+};
+
+// Counts one authenticated answer into `res` (received `lat` ns after its intended send).
+struct ReplyTally {
+  double batch_sum = 0, steps_sum = 0;
+  uint64_t batch_n = 0, steps_n = 0;
+  void Record(const proto::Action& a, int64_t lat, int64_t usable_ns, LoadgenResult* res) {
+    if (a.status() == proto::ACTION_OK || a.status() == proto::ACTION_DEGRADED)
+      res->server.Record(uint64_t{a.queue_us()} + a.compute_us());
+    if (a.batch_rows() > 0) {
+      batch_sum += a.batch_rows();
+      ++batch_n;
+    }
+    switch (a.status()) {
+      case proto::ACTION_OK:
+      case proto::ACTION_DEGRADED:
+        (a.status() == proto::ACTION_OK ? res->ok : res->degraded)++;
+        steps_sum += a.steps_used();
+        ++steps_n;
+        if (lat > usable_ns) {
+          ++res->late;
+        }
+        res->rtt.Record(static_cast<uint64_t>(std::max<int64_t>(lat, 0) / 1000));
+        break;
+      case proto::ACTION_SHED: ++res->shed; res->rtt.RecordMissing(); break;
+      case proto::ACTION_DEADLINE_EXCEEDED: ++res->deadline_exceeded; res->rtt.RecordMissing(); break;
+      case proto::ACTION_INVALID_OBSERVATION: ++res->invalid; res->rtt.RecordMissing(); break;
+      default: ++res->other; res->rtt.RecordMissing(); break;
+    }
+  }
+};
+
+// The receiver thread: authenticate, match to its intended send time, record, until `stop`.
+void Receive(int udp, const std::unordered_map<uint64_t, int>& by_session,
+             std::vector<Robot>& robots, const Schedule& s, const std::atomic<bool>& stop,
+             std::atomic<uint64_t>& answered, LoadgenResult* res) {
+  uint8_t b[4096];
+  proto::Action a;
+  ReplyTally tally;
+  while (!stop.load(std::memory_order_relaxed)) {
+    pollfd p{udp, POLLIN, 0};
+    if (::poll(&p, 1, 20) <= 0) continue;
+    const ssize_t n = ::recv(udp, b, sizeof b, 0);
+    const auto now_ns = Ns(Clock::now());
+    if (n <= 0) continue;
+    std::span<const uint8_t> d(b, static_cast<size_t>(n));
+    wire::DatagramHeader h;
+    std::string_view payload;
+    if (wire::PeekDatagram(d, wire::DatagramKind::kAction, &h) != wire::DatagramError::kNone)
+      continue;
+    auto it = by_session.find(h.session_id);
+    if (it == by_session.end()) continue;
+    Robot& r = robots[it->second];
+    if (wire::OpenDatagram(d, r.key, &payload) != wire::DatagramError::kNone) continue;
+    if (!a.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) continue;
+    const int slot = static_cast<int>(a.sequence() % kRing);
+    if (r.slot_seq[slot].load(std::memory_order_acquire) != a.sequence()) continue;
+    const int64_t intended = r.intended_ns[slot].load(std::memory_order_relaxed);
+    if (intended < s.measure_from_ns) continue;
+    r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
+    answered.fetch_add(1, std::memory_order_relaxed);
+    tally.Record(a, now_ns - intended, s.usable_ns, res);
+  }
+  res->mean_batch_rows = tally.batch_n ? tally.batch_sum / tally.batch_n : 0;
+  res->mean_steps = tally.steps_n ? tally.steps_sum / tally.steps_n : 0;
+}
+
+// Sends `m` on every robot's control connection without blocking (and drops what the
+// server sent there).
+void SendToAll(std::vector<Robot>& robots, const proto::ControlMessage& m) {
+  std::string f;
+  wire::AppendFrame(m, &f);
+  char sink[4096];
+  for (auto& r : robots) {
+    ::send(r.tcp, f.data(), f.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    while (::recv(r.tcp, sink, sizeof sink, MSG_DONTWAIT) > 0) {
+    }
+  }
+}
+
+// The sender, on the fixed schedule (the calling thread): robots in phase order each period
+// until t_end. Returns the measured sends; their lag behind the schedule goes into `lag`.
+uint64_t Send(int udp, sockaddr_in data, std::vector<Robot>& robots, const Schedule& s,
+              LatencyHistogram* lag) {
+  std::vector<int> order(robots.size());
+  for (size_t i = 0; i < robots.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return robots[a].phase_s < robots[b].phase_s; });
+  uint64_t measured = 0;
+  std::string payload, datagram;
+  auto next_heartbeat = s.t0 + std::chrono::seconds(1);
+  for (uint64_t k = 0;; ++k) {
+    bool any = false;
+    for (int i : order) {
+      Robot& r = robots[i];
+      const auto intended = s.t0 + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double>(r.phase_s + k * s.period));
+      if (intended >= s.t_end) continue;
+      any = true;
+      std::this_thread::sleep_until(intended);
+      const uint64_t seq = k + 1;
+      const int slot = static_cast<int>(seq % kRing);
+      r.intended_ns[slot].store(Ns(intended), std::memory_order_relaxed);
+      r.slot_seq[slot].store(seq, std::memory_order_release);
+      r.obs.set_sequence(seq);
+      r.obs.set_client_send_time_us(static_cast<uint64_t>(Ns(intended) / 1000));
+      r.obs.SerializeToString(&payload);
+      wire::SealDatagram(wire::DatagramKind::kObservation, r.session, r.key, payload, &datagram);
+      ::sendto(udp, datagram.data(), datagram.size(), 0, reinterpret_cast<sockaddr*>(&data),
+               sizeof data);
+      const auto sent = Clock::now();
+      if (intended >= s.measure_from) {
+        ++measured;
+        lag->Record(static_cast<uint64_t>(
+            std::chrono::duration_cast<std::chrono::microseconds>(sent - intended).count()));
+      }
+    }
+    if (!any) break;
+    if (Clock::now() > next_heartbeat) {  // keep the sessions alive on long runs
+      next_heartbeat += std::chrono::seconds(1);
+      proto::ControlMessage hb;
+      hb.mutable_heartbeat()->set_client_time_us(0);
+      SendToAll(robots, hb);
+    }
+  }
+  return measured;
+}
+
 }  // namespace
 
 LoadgenResult RunLoad(const LoadgenConfig& c) {
@@ -148,22 +303,7 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
     }
     by_session[r.session] = i;
     r.phase_s = u01(rng) * period;
-    r.intended_ns.reset(new std::atomic<int64_t>[kRing]);
-    r.slot_seq.reset(new std::atomic<uint64_t>[kRing]);
-    for (int k = 0; k < kRing; ++k) {
-      r.intended_ns[k].store(0);
-      r.slot_seq[k].store(0);
-    }
-    // A synthetic, plausible observation (fixed per robot; the server does not care)
-    for (int t = 0; t < obs::kHistoryLength; ++t)
-      for (int j = 0; j < obs::kStepDim; ++j)
-        r.obs.add_history(j == 2 ? -1.f : static_cast<float>(0.2 * (u01(rng) - 0.5)));
-    r.obs.add_command(0.5f);
-    r.obs.add_command(0.f);
-    r.obs.add_command(0.f);
-    r.obs.add_gait(0.5f);
-    r.obs.add_gait(0.f);
-    r.obs.add_gait(0.f);
+    PrepareRobot(rng, &r);
   }
   const int udp = ::socket(AF_INET, SOCK_DGRAM, 0);
   int buf = 4 << 20;
@@ -172,123 +312,22 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
   sockaddr_in data = server;
   data.sin_port = htons(udp_port);
 
-  // Schedule: robot order by phase
-  std::vector<int> order(c.robots);
-  for (int i = 0; i < c.robots; ++i) order[i] = i;
-  std::sort(order.begin(), order.end(),
-            [&](int a, int b) { return robots[a].phase_s < robots[b].phase_s; });
-  const auto t0 = Clock::now() + std::chrono::milliseconds(20);
-  const auto measure_from = t0 + std::chrono::duration_cast<Clock::duration>(
-                                     std::chrono::duration<double>(c.warmup_seconds));
-  const auto t_end = measure_from + std::chrono::duration_cast<Clock::duration>(
-                                        std::chrono::duration<double>(c.seconds));
-  const int64_t measure_from_ns = Ns(measure_from);
-  const int64_t usable_ns = static_cast<int64_t>(c.usable_ms * 1e6);
+  Schedule s;
+  s.period = period;
+  s.t0 = Clock::now() + std::chrono::milliseconds(20);
+  s.measure_from = s.t0 + std::chrono::duration_cast<Clock::duration>(
+                              std::chrono::duration<double>(c.warmup_seconds));
+  s.t_end = s.measure_from + std::chrono::duration_cast<Clock::duration>(
+                                 std::chrono::duration<double>(c.seconds));
+  s.measure_from_ns = Ns(s.measure_from);
+  s.usable_ns = static_cast<int64_t>(c.usable_ms * 1e6);
 
   std::atomic<bool> stop{false};
   std::atomic<uint64_t> answered{0};
-  // Receiver: authenticate, match to its intended send time, record
-  std::thread receiver([&] {
-    uint8_t b[4096];
-    proto::Action a;
-    double batch_sum = 0, steps_sum = 0;
-    uint64_t batch_n = 0, steps_n = 0;
-    while (!stop.load(std::memory_order_relaxed)) {
-      pollfd p{udp, POLLIN, 0};
-      if (::poll(&p, 1, 20) <= 0) continue;
-      const ssize_t n = ::recv(udp, b, sizeof b, 0);
-      const auto now_ns = Ns(Clock::now());
-      if (n <= 0) continue;
-      std::span<const uint8_t> d(b, static_cast<size_t>(n));
-      wire::DatagramHeader h;
-      std::string_view payload;
-      if (wire::PeekDatagram(d, wire::DatagramKind::kAction, &h) != wire::DatagramError::kNone)
-        continue;
-      auto it = by_session.find(h.session_id);
-      if (it == by_session.end()) continue;
-      Robot& r = robots[it->second];
-      if (wire::OpenDatagram(d, r.key, &payload) != wire::DatagramError::kNone) continue;
-      if (!a.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) continue;
-      const int slot = static_cast<int>(a.sequence() % kRing);
-      if (r.slot_seq[slot].load(std::memory_order_acquire) != a.sequence()) continue;
-      const int64_t intended = r.intended_ns[slot].load(std::memory_order_relaxed);
-      if (intended < measure_from_ns) continue;
-      r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
-      answered.fetch_add(1, std::memory_order_relaxed);
-      const int64_t lat = now_ns - intended;
-      if (a.status() == proto::ACTION_OK || a.status() == proto::ACTION_DEGRADED)
-        res.server.Record(uint64_t{a.queue_us()} + a.compute_us());
-      if (a.batch_rows() > 0) {
-        batch_sum += a.batch_rows();
-        ++batch_n;
-      }
-      switch (a.status()) {
-        case proto::ACTION_OK:
-        case proto::ACTION_DEGRADED:
-          (a.status() == proto::ACTION_OK ? res.ok : res.degraded)++;
-          steps_sum += a.steps_used();
-          ++steps_n;
-          if (lat > usable_ns) {
-            ++res.late;
-          }
-          res.rtt.Record(static_cast<uint64_t>(std::max<int64_t>(lat, 0) / 1000));
-          break;
-        case proto::ACTION_SHED: ++res.shed; res.rtt.RecordMissing(); break;
-        case proto::ACTION_DEADLINE_EXCEEDED: ++res.deadline_exceeded; res.rtt.RecordMissing(); break;
-        case proto::ACTION_INVALID_OBSERVATION: ++res.invalid; res.rtt.RecordMissing(); break;
-        default: ++res.other; res.rtt.RecordMissing(); break;
-      }
-    }
-    res.mean_batch_rows = batch_n ? batch_sum / batch_n : 0;
-    res.mean_steps = steps_n ? steps_sum / steps_n : 0;
-  });
-
-  // Sender, on the fixed schedule (this thread)
+  std::thread receiver(
+      [&] { Receive(udp, by_session, robots, s, stop, answered, &res); });
   LatencyHistogram lag;
-  uint64_t measured = 0;
-  std::string payload, datagram;
-  auto next_heartbeat = t0 + std::chrono::seconds(1);
-  for (uint64_t k = 0;; ++k) {
-    bool any = false;
-    for (int i : order) {
-      Robot& r = robots[i];
-      const auto intended = t0 + std::chrono::duration_cast<Clock::duration>(
-                                     std::chrono::duration<double>(r.phase_s + k * period));
-      if (intended >= t_end) continue;
-      any = true;
-      std::this_thread::sleep_until(intended);
-      const uint64_t seq = k + 1;
-      const int slot = static_cast<int>(seq % kRing);
-      r.intended_ns[slot].store(Ns(intended), std::memory_order_relaxed);
-      r.slot_seq[slot].store(seq, std::memory_order_release);
-      r.obs.set_sequence(seq);
-      r.obs.set_client_send_time_us(static_cast<uint64_t>(Ns(intended) / 1000));
-      r.obs.SerializeToString(&payload);
-      wire::SealDatagram(wire::DatagramKind::kObservation, r.session, r.key, payload, &datagram);
-      ::sendto(udp, datagram.data(), datagram.size(), 0, reinterpret_cast<sockaddr*>(&data),
-               sizeof data);
-      const auto sent = Clock::now();
-      if (intended >= measure_from) {
-        ++measured;
-        lag.Record(static_cast<uint64_t>(
-            std::chrono::duration_cast<std::chrono::microseconds>(sent - intended).count()));
-      }
-    }
-    if (!any) break;
-    if (Clock::now() > next_heartbeat) {  // keep the sessions alive on long runs
-      next_heartbeat += std::chrono::seconds(1);
-      proto::ControlMessage hb;
-      hb.mutable_heartbeat()->set_client_time_us(0);
-      std::string f;
-      wire::AppendFrame(hb, &f);
-      char sink[4096];
-      for (auto& r : robots) {
-        ::send(r.tcp, f.data(), f.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
-        while (::recv(r.tcp, sink, sizeof sink, MSG_DONTWAIT) > 0) {
-        }
-      }
-    }
-  }
+  const uint64_t measured = Send(udp, data, robots, s, &lag);
   // Drain late replies, then stop
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   stop.store(true);

@@ -230,144 +230,187 @@ void ExpertController::SelectGait(const eval::Command& command) {
   }
 }
 
-obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::PolicyInput&,
-                                   const eval::Command& command) {
-  SelectGait(command);
+// What one tick's legs share: the commanded and measured motion, the desired frame and the
+// measured attitude in it (all in the trunk frame unless named otherwise).
+struct ExpertController::Tick {
+  Eigen::Vector2d v_cmd, v_meas;  // (2) m/s, commanded (ramped in) and measured
+  double wz_cmd = 0, wz_meas = 0;  // rad/s
+  Eigen::Vector2d v_sweep;        // (2) m/s, stance sweep: command + integral correction
+  double w_sweep = 0;             // rad/s
+  double h = 0;                   // m, trunk height above the feet
+  Eigen::Vector2d shift;          // (2) m, nominal footholds moved downhill on a slope
+  Eigen::Vector3d grf_total;      // (3) N, the weight the stance legs carry
+  Eigen::Matrix3d terrain;        // world <- terrain-parallel frame
+  Eigen::Matrix3d swing_rot;      // swing feet aim in the measured attitude
+  Eigen::Matrix3d pitch_rot;      // desired trunk pitch (pitch_offset) from the terrain
+  double t_stance = 0;            // s, stance duration at the clock's frequency
+  std::array<LegPhase, kNumLegs> phases;
+  int n_stance = 0;               // legs in stance this tick
+};
+
+ExpertController::Tick ExpertController::BeginTick(const sim::SensorReading& r,
+                                                   const eval::Command& command) {
   const proto::ExpertGaitParams& P = params_;
-  const double L = leg_length_;
-  const double t_stance = config_.duty() / clock_.frequency();
+  Tick f;
+  f.t_stance = config_.duty() / clock_.frequency();
 
   // Commanded velocity, ramped in after a reset.
   const double ramp = config_.command_ramp_s() > 0 ? std::min(1.0, time_ / config_.command_ramp_s()) : 1.0;
-  const Eigen::Vector2d v_cmd(ramp * command.velocity[0], ramp * command.velocity[1]);
-  const double wz_cmd = ramp * command.velocity[2];
-  const Eigen::Vector2d v_meas(r.base_lin_vel_body.x(), r.base_lin_vel_body.y());
-  const double wz_meas = r.base_ang_vel_body.z();
+  f.v_cmd = Eigen::Vector2d(ramp * command.velocity[0], ramp * command.velocity[1]);
+  f.wz_cmd = ramp * command.velocity[2];
+  f.v_meas = Eigen::Vector2d(r.base_lin_vel_body.x(), r.base_lin_vel_body.y());
+  f.wz_meas = r.base_ang_vel_body.z();
 
   // Integral of the velocity error (privileged true velocity).
   const double lim = config_.integral_limit();
-  vel_integral_ += P.velocity_integral_gain() * (v_cmd - v_meas) * dt_;
+  vel_integral_ += P.velocity_integral_gain() * (f.v_cmd - f.v_meas) * dt_;
   vel_integral_ = vel_integral_.cwiseMax(-lim).cwiseMin(lim);
-  yaw_integral_ += config_.yaw_integral_gain() * (wz_cmd - wz_meas) * dt_;
+  yaw_integral_ += config_.yaw_integral_gain() * (f.wz_cmd - f.wz_meas) * dt_;
   yaw_integral_ = std::clamp(yaw_integral_, -2 * lim, 2 * lim);
-  const Eigen::Vector2d v_sweep = v_cmd + vel_integral_;
-  const double w_sweep = wz_cmd + yaw_integral_;
+  f.v_sweep = f.v_cmd + vel_integral_;
+  f.w_sweep = f.wz_cmd + yaw_integral_;
 
   // Desired frame: parallel to the terrain, heading = measured yaw. Downhill direction and the
   // weight each stance leg carries, in that frame.
   const double yaw = r.rpy.z();
   const Eigen::Vector2d uphill(std::cos(yaw), -std::sin(yaw));  // world +x in the trunk frame
-  const double h = height_ * P.height();
-  const Eigen::Vector2d shift = -P.slope_shift() * h * std::tan(slope_) * uphill;
-  const Eigen::Vector3d grf_total =
+  f.h = height_ * P.height();
+  f.shift = -P.slope_shift() * f.h * std::tan(slope_) * uphill;
+  f.grf_total =
       mass_ * kGravity *
       Eigen::Vector3d(std::sin(slope_) * uphill.x(), std::sin(slope_) * uphill.y(), std::cos(slope_));
 
   // Measured trunk attitude relative to the desired frame (terrain-parallel, same heading).
-  const Eigen::Matrix3d terrain = Eigen::AngleAxisd(-slope_, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  const Eigen::Matrix3d in_terrain = terrain.transpose() * r.base_quat.toRotationMatrix();
+  f.terrain = Eigen::AngleAxisd(-slope_, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const Eigen::Matrix3d in_terrain = f.terrain.transpose() * r.base_quat.toRotationMatrix();
   const double heading = std::atan2(in_terrain(1, 0), in_terrain(0, 0));
   const Eigen::Matrix3d tilt =
       Eigen::AngleAxisd(-heading, Eigen::Vector3d::UnitZ()).toRotationMatrix() * in_terrain;
   const double tilt_pitch = std::asin(std::clamp(-tilt(2, 0), -1.0, 1.0));
   const double tilt_roll = std::atan2(tilt(2, 1), tilt(2, 2));
-  const Eigen::Matrix3d swing_rot =
+  f.swing_rot =
       (Eigen::AngleAxisd(P.swing_pitch_compensation() * tilt_pitch, Eigen::Vector3d::UnitY()) *
        Eigen::AngleAxisd(P.swing_roll_compensation() * tilt_roll, Eigen::Vector3d::UnitX()))
           .toRotationMatrix();
 
-  const auto phases = clock_.Legs(P.lead());
-  int n_stance = 0;
-  for (const auto& ph : phases) n_stance += ph.stance;
+  f.phases = clock_.Legs(P.lead());
+  for (const auto& ph : f.phases) f.n_stance += ph.stance;
+  f.pitch_rot = Eigen::AngleAxisd(P.pitch_offset(), Eigen::Vector3d::UnitY()).toRotationMatrix();
+  return f;
+}
 
-  const Eigen::Vector3d w = r.base_ang_vel_body;
-  const Eigen::Matrix3d pitch_rot =
-      Eigen::AngleAxisd(P.pitch_offset(), Eigen::Vector3d::UnitY()).toRotationMatrix();
-  JointArray q_target = q_default_;
+void ExpertController::StanceFoot(int leg, const Eigen::Vector3d& nom, const Tick& f,
+                                  const Eigen::Vector3d& w) {
+  const proto::ExpertGaitParams& P = params_;
+  const LegPhase& ph = f.phases[leg];
+  Eigen::Vector3d& p = target_[leg];
+  if (!in_stance_[leg]) in_stance_[leg] = true;  // touch-down: continue from the swing end
+  // Sweep backward with the body's commanded motion.
+  const Eigen::Vector2d xy = p.head<2>();
+  const Eigen::Vector2d rot(-f.w_sweep * xy.y(), f.w_sweep * xy.x());
+  p.head<2>() -= (f.v_sweep + rot) * dt_;
+  // Height: nominal + attitude rate damping + late-stance push.
+  double z = nom.z();
+  z += P.roll_rate_gain() * w.x() * nom.y() - P.pitch_rate_gain() * w.y() * nom.x();
+  if (P.push() > 0 && ph.progress > P.push_start()) {
+    const double u = (ph.progress - P.push_start()) / (1.0 - P.push_start());
+    z -= P.push() * leg_length_ * u * u;
+  }
+  p.z() = z;
+}
+
+void ExpertController::SwingFoot(int leg, const Eigen::Vector3d& nom, const Tick& f) {
+  const proto::ExpertGaitParams& P = params_;
+  const double L = leg_length_;
+  const LegPhase& ph = f.phases[leg];
+  Eigen::Vector3d& p = target_[leg];
+  if (in_stance_[leg]) {
+    in_stance_[leg] = false;
+    liftoff_[leg] = p;
+  }
+  // Raibert foothold for the coming stance.
   const double foothold_limit = config_.foothold_limit() * L;
+  Eigen::Vector2d corr((f.v_meas.x() - f.v_cmd.x()) * P.foothold_gain(),
+                       (f.v_meas.y() - f.v_cmd.y()) * P.lateral_foothold_gain());
+  corr = corr.cwiseMax(-foothold_limit).cwiseMin(foothold_limit);
+  const Eigen::Vector2d n_xy = nom.head<2>();
+  const Eigen::Vector2d yaw_step(-f.wz_cmd * n_xy.y(), f.wz_cmd * n_xy.x());
+  const Eigen::Vector2d land = n_xy + (f.v_cmd + yaw_step) * (0.5 * f.t_stance) + corr;
+  const double b = SmoothStep(ph.progress);
+  p.head<2>() = liftoff_[leg].head<2>() + (land - liftoff_[leg].head<2>()) * b;
+  const double z_land = nom.z() - P.touchdown_depth() * L;
+  p.z() = liftoff_[leg].z() + (z_land - liftoff_[leg].z()) * b +
+          P.swing_height() * L * std::sin(M_PI * ph.progress);
+}
+
+Eigen::Vector3d ExpertController::LegJoints(int leg, const Tick& f) const {
+  const proto::ExpertGaitParams& P = params_;
+  const LegPhase& ph = f.phases[leg];
+  const Eigen::Vector3d& p = target_[leg];
+  // Swing feet aim in the measured attitude (faded in over the first 30 % of the swing).
+  Eigen::Vector3d p_plan = p;
+  if (!ph.stance) {
+    const double k = SmoothStep(ph.progress / 0.3);
+    p_plan = p + k * (f.swing_rot.transpose() * p - p);
+  }
+  // Inverse kinematics (in the trunk frame of the desired attitude: pitched by pitch_offset
+  // from the terrain) and the weight feed-forward.
+  const IkResult ik = LegInverse(legs_[leg], f.pitch_rot.transpose() * p_plan);
+  Eigen::Vector3d q = ik.q;
+  if (ph.stance && config_.weight_feedforward() && f.n_stance > 0) {
+    // Fade the load in and out over the first and last 10 % of the stance.
+    const double fade = std::clamp(std::min(ph.progress, 1.0 - ph.progress) / 0.1, 0.0, 1.0);
+    const Eigen::Vector3d force = f.pitch_rot.transpose() * f.grf_total * (fade / f.n_stance);
+    const Eigen::Vector3d tau = -LegJacobian(legs_[leg], q).transpose() * force;
+    for (int k = 0; k < 3; ++k) q[k] += tau[k] / (kp_[3 * leg + k] * P.kp_scale());
+  }
+  return q;
+}
+
+void ExpertController::Trace(const sim::SensorReading& r, const Tick& f) const {
+  std::fprintf(stderr, "t %.2f g %.17g h %.3f rp %+.3f %+.3f v %+.2f %+.2f w %+.2f |", time_,
+               clock_.value(), r.base_height, r.rpy.x(), r.rpy.y(), f.v_meas.x(), f.v_meas.y(),
+               f.wz_meas);
   for (int leg = 0; leg < kNumLegs; ++leg) {
-    const LegPhase& ph = phases[leg];
+    const Eigen::Vector3d q(r.q[3 * leg], r.q[3 * leg + 1], r.q[3 * leg + 2]);
+    const Eigen::Vector3d act = LegForward(legs_[leg], q);
+    std::fprintf(stderr, " %c%c z %+.3f/%+.3f x %+.3f/%+.3f", f.phases[leg].stance ? 'S' : 's',
+                 r.foot_contact[leg] ? 'C' : '.', target_[leg].z(), act.z(), target_[leg].x(),
+                 act.x());
+  }
+  if (std::getenv("MORPHD_EXPERT_TRACE_FORCE")) {
+    // Ground force on each foot in the terrain frame (x uphill, z normal), N.
+    std::fprintf(stderr, " | F");
+    for (int leg = 0; leg < kNumLegs; ++leg) {
+      const Eigen::Vector3d force = f.terrain.transpose() * r.foot_force_world[leg];
+      std::fprintf(stderr, " %+6.1f %+6.1f", force.x(), force.z());
+    }
+  }
+  std::fprintf(stderr, "\n");
+}
+
+obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::PolicyInput&,
+                                   const eval::Command& command) {
+  SelectGait(command);
+  const Tick f = BeginTick(r, command);
+  JointArray q_target = q_default_;
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    // The leg's nominal foothold this tick: stance width, trunk height, downhill shift.
     Eigen::Vector3d nom = nominal_[leg];
-    nom.y() *= P.stance_width();
-    nom.z() = legs_[leg].hip.z() - h;
-    nom.head<2>() += shift;
-    Eigen::Vector3d& p = target_[leg];
-    if (ph.stance) {
-      if (!in_stance_[leg]) in_stance_[leg] = true;  // touch-down: continue from the swing end
-      // Sweep backward with the body's commanded motion.
-      const Eigen::Vector2d xy = p.head<2>();
-      const Eigen::Vector2d rot(-w_sweep * xy.y(), w_sweep * xy.x());
-      p.head<2>() -= (v_sweep + rot) * dt_;
-      // Height: nominal + attitude rate damping + late-stance push.
-      double z = nom.z();
-      z += P.roll_rate_gain() * w.x() * nom.y() - P.pitch_rate_gain() * w.y() * nom.x();
-      if (P.push() > 0 && ph.progress > P.push_start()) {
-        const double u = (ph.progress - P.push_start()) / (1.0 - P.push_start());
-        z -= P.push() * L * u * u;
-      }
-      p.z() = z;
-    } else {
-      if (in_stance_[leg]) {
-        in_stance_[leg] = false;
-        liftoff_[leg] = p;
-      }
-      // Raibert foothold for the coming stance.
-      Eigen::Vector2d corr((v_meas.x() - v_cmd.x()) * P.foothold_gain(),
-                           (v_meas.y() - v_cmd.y()) * P.lateral_foothold_gain());
-      corr = corr.cwiseMax(-foothold_limit).cwiseMin(foothold_limit);
-      const Eigen::Vector2d n_xy = nom.head<2>();
-      const Eigen::Vector2d yaw_step(-wz_cmd * n_xy.y(), wz_cmd * n_xy.x());
-      const Eigen::Vector2d land = n_xy + (v_cmd + yaw_step) * (0.5 * t_stance) + corr;
-      const double b = SmoothStep(ph.progress);
-      p.head<2>() = liftoff_[leg].head<2>() + (land - liftoff_[leg].head<2>()) * b;
-      const double z_land = nom.z() - P.touchdown_depth() * L;
-      p.z() = liftoff_[leg].z() + (z_land - liftoff_[leg].z()) * b +
-              P.swing_height() * L * std::sin(M_PI * ph.progress);
-    }
-    // Swing feet aim in the measured attitude (faded in over the first 30 % of the swing).
-    Eigen::Vector3d p_plan = p;
-    if (!ph.stance) {
-      const double k = SmoothStep(ph.progress / 0.3);
-      p_plan = p + k * (swing_rot.transpose() * p - p);
-    }
-    // Inverse kinematics (in the trunk frame of the desired attitude: pitched by pitch_offset
-    // from the terrain) and the weight feed-forward.
-    const IkResult ik = LegInverse(legs_[leg], pitch_rot.transpose() * p_plan);
-    Eigen::Vector3d q = ik.q;
-    if (ph.stance && config_.weight_feedforward() && n_stance > 0) {
-      // Fade the load in and out over the first and last 10 % of the stance.
-      const double fade = std::clamp(std::min(ph.progress, 1.0 - ph.progress) / 0.1, 0.0, 1.0);
-      const Eigen::Vector3d f = pitch_rot.transpose() * grf_total * (fade / n_stance);
-      const Eigen::Vector3d tau = -LegJacobian(legs_[leg], q).transpose() * f;
-      for (int k = 0; k < 3; ++k) q[k] += tau[k] / (kp_[3 * leg + k] * P.kp_scale());
-    }
+    nom.y() *= params_.stance_width();
+    nom.z() = legs_[leg].hip.z() - f.h;
+    nom.head<2>() += f.shift;
+    if (f.phases[leg].stance)
+      StanceFoot(leg, nom, f, r.base_ang_vel_body);
+    else
+      SwingFoot(leg, nom, f);
+    const Eigen::Vector3d q = LegJoints(leg, f);
     for (int k = 0; k < 3; ++k) {
       const int j = 3 * leg + k;
       q_target[j] = std::clamp(q[k], lower_[j], upper_[j]);
     }
   }
-
-  if (std::getenv("MORPHD_EXPERT_TRACE")) {
-    std::fprintf(stderr, "t %.2f g %.17g h %.3f rp %+.3f %+.3f v %+.2f %+.2f w %+.2f |", time_,
-                 clock_.value(), r.base_height, r.rpy.x(), r.rpy.y(), v_meas.x(), v_meas.y(),
-                 wz_meas);
-    for (int leg = 0; leg < kNumLegs; ++leg) {
-      const Eigen::Vector3d q(r.q[3 * leg], r.q[3 * leg + 1], r.q[3 * leg + 2]);
-      const Eigen::Vector3d act = LegForward(legs_[leg], q);
-      std::fprintf(stderr, " %c%c z %+.3f/%+.3f x %+.3f/%+.3f", phases[leg].stance ? 'S' : 's',
-                   r.foot_contact[leg] ? 'C' : '.', target_[leg].z(), act.z(), target_[leg].x(),
-                   act.x());
-    }
-    if (std::getenv("MORPHD_EXPERT_TRACE_FORCE")) {
-      // Ground force on each foot in the terrain frame (x uphill, z normal), N.
-      std::fprintf(stderr, " | F");
-      for (int leg = 0; leg < kNumLegs; ++leg) {
-        const Eigen::Vector3d f = terrain.transpose() * r.foot_force_world[leg];
-        std::fprintf(stderr, " %+6.1f %+6.1f", f.x(), f.z());
-      }
-    }
-    std::fprintf(stderr, "\n");
-  }
+  if (std::getenv("MORPHD_EXPERT_TRACE")) Trace(r, f);
   schedule_clock_ = clock_.value();
   clock_.Advance(dt_);
   time_ += dt_;

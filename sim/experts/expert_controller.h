@@ -56,6 +56,15 @@ class ExpertController : public eval::Controller {
 
  private:
   void SelectGait(const eval::Command& command);
+  // The parts of Act: the tick's shared quantities (and the velocity integrals' update), each
+  // foot's target in stance or swing, the leg's joint targets (IK and weight feed-forward),
+  // and the MORPHD_EXPERT_TRACE line.
+  struct Tick;
+  Tick BeginTick(const sim::SensorReading& r, const eval::Command& command);
+  void StanceFoot(int leg, const Eigen::Vector3d& nom, const Tick& f, const Eigen::Vector3d& w);
+  void SwingFoot(int leg, const Eigen::Vector3d& nom, const Tick& f);
+  Eigen::Vector3d LegJoints(int leg, const Tick& f) const;
+  void Trace(const sim::SensorReading& r, const Tick& f) const;
 
   proto::ExpertConfig config_;
   proto::RobotDescription robot_;

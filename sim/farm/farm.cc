@@ -488,26 +488,13 @@ struct FarmPki {
   }
 };
 
-FarmReport RunFarm(const proto::FarmConfig& in) {
-  ValidateFarmConfig(in);
-  const proto::FarmConfig c = Normalised(in);
-  auto logger = log::Get("farm");
-  const bool lockstep = c.clock() == "lockstep";
-  FarmReport report;
-  report.clock = c.clock();
-  report.duration_s = c.duration_s();
-  report.faults = c.faults();
-  const double period = ControlPeriod(c);
-  report.deadline_ms = 1e3 * (lockstep ? c.daemon().session().answer_deadline_s()
-                                       : std::min(c.daemon().session().answer_deadline_s(), 0.9 * period));
+namespace {
 
-  // The certificates (--tls), then the server.
-  std::unique_ptr<FarmPki> pki;
-  if (c.tls()) {
-    if (!c.serve()) throw ConfigError("tls: the farm makes its certificates only for its own server (serve)");
-    pki = std::make_unique<FarmPki>(c);
-    logger->info("farm: TLS 1.3 with a CA and {} robot certificates made for this run", pki->robots.size());
-  }
+// The in-process server (serve = true, with the run's certificates under --tls) or the external
+// address the robots use; fills the report's server, model and sampler.
+std::unique_ptr<InProcessServer> StartServer(const proto::FarmConfig& c, const FarmPki* pki,
+                                             FarmReport* report, std::string* host_out,
+                                             uint32_t* port_out) {
   std::unique_ptr<InProcessServer> srv;
   std::string host = c.host();
   uint32_t port = c.tcp_port();
@@ -526,21 +513,29 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
     srv = std::make_unique<InProcessServer>(sc);
     host = "127.0.0.1";
     port = srv->tcp_port();
-    report.server = "in-process 127.0.0.1:" + std::to_string(port);
-    report.model = srv->identity();
-    report.trained_model = srv->trained();
-    report.sampler = srv->sampler();
+    report->server = "in-process 127.0.0.1:" + std::to_string(port);
+    report->model = srv->identity();
+    report->trained_model = srv->trained();
+    report->sampler = srv->sampler();
     if (!srv->trained())
-      logger->info("the in-process server runs an UNTRAINED random policy (no model file found): "
-                   "latency and counters are real, walking metrics are not a policy's");
+      log::Get("farm")->info(
+          "the in-process server runs an UNTRAINED random policy (no model file found): "
+          "latency and counters are real, walking metrics are not a policy's");
   } else {
-    report.server = c.daemon().session().server_size()
+    report->server = c.daemon().session().server_size()
                         ? c.daemon().session().server(0).host() + ":" +
                               std::to_string(c.daemon().session().server(0).tcp_port())
                         : host + ":" + std::to_string(port);
   }
+  *host_out = host;
+  *port_out = port;
+  return srv;
+}
 
-  // The robots.
+// The robots of every group, each with its world, daemon, session and fault injection.
+std::vector<std::unique_ptr<FarmRobot>> MakeRobots(const proto::FarmConfig& c, const FarmPki* pki,
+                                                   const std::string& host, uint32_t port,
+                                                   bool lockstep, double period) {
   std::vector<std::unique_ptr<FarmRobot>> robots;
   std::mt19937_64 phase_rng(c.seed() * 7919 + 3);
   std::map<std::string, int> per_kind;
@@ -577,10 +572,12 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
       robots.push_back(std::move(r));
     }
   }
-  logger->info("farm: {} robots, {} clock, {:.1f} s, server {}", robots.size(), c.clock(),
-               c.duration_s(), report.server);
+  return robots;
+}
 
-  // Sessions first: every robot opens its session before the clock starts.
+// Sessions first: every robot opens its session before the clock starts.
+void OpenSessions(const std::vector<std::unique_ptr<FarmRobot>>& robots) {
+  auto logger = log::Get("farm");
   for (auto& r : robots)
     if (!r->daemon->Begin(2.0)) throw std::runtime_error(r->report.name + ": no state from its world");
   const double open_until = MonotonicSeconds() + 3.0;
@@ -590,7 +587,14 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
   for (auto& r : robots)
     if (!r->session->connected())
       logger->warn("{}: no session yet after 3 s; starting anyway", r->report.name);
+}
 
+// Runs the robots' threads on the configured clock, and the server restart when asked for;
+// sets the report's wall time and restart figures. Returns the restart's error ("" if none).
+std::string RunClocks(const std::vector<std::unique_ptr<FarmRobot>>& robots,
+                      const proto::FarmConfig& c, bool lockstep, InProcessServer* srv,
+                      FarmReport* report) {
+  auto logger = log::Get("farm");
   std::atomic<bool> stop{false};
   const double t0 = MonotonicSeconds() + 0.05;
   std::vector<std::thread> threads;
@@ -614,9 +618,9 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
     SleepUntil(down_at + c.faults().restart_down_s());
     try {
       srv->Restart();
-      ++report.server_restarts;
-      report.restart_at_s = down_at - t0;
-      report.restart_down_s = MonotonicSeconds() - down_at;
+      ++report->server_restarts;
+      report->restart_at_s = down_at - t0;
+      report->restart_down_s = MonotonicSeconds() - down_at;
       logger->info("farm: server back at t={:.2f}s", MonotonicSeconds() - t0);
     } catch (const std::exception& e) {
       restart_error = e.what();
@@ -624,63 +628,104 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
     }
   }
   for (auto& t : threads) t.join();
-  report.wall_s = MonotonicSeconds() - t0;
+  report->wall_s = MonotonicSeconds() - t0;
+  return restart_error;
+}
+
+// One robot's report at the end of the run: exchanges still open count as late or lost, the
+// session's and the watchdog's counters, the walking metrics and the real-time health.
+void FinishRobot(FarmRobot* r, const proto::FarmConfig& c, bool lockstep) {
+  FarmRobotReport& rep = r->report;
+  for (auto& kv : r->exchanges->pending_) {
+    if (kv.second.answered) {  // came after its tick was over: late
+      ++rep.late;
+      rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, kv.second.answer_s - kv.second.intended_s) * 1e6));
+    } else {
+      ++rep.lost;
+      rep.rtt.RecordMissing();
+    }
+  }
+  r->exchanges->pending_.clear();
+  rep.fault_dropped_out = r->exchanges->dropped_out_;
+  rep.fault_dropped_back = r->exchanges->dropped_back_;
+  const auto sc = r->session->counters();
+  rep.session_answered = sc.answered;
+  rep.session_sent = sc.sent;
+  rep.sessions = sc.sessions;
+  const auto& s = r->daemon->safety().counters();
+  rep.holds = s.entered[static_cast<int>(clients::SafetyState::kHold)];
+  rep.crouches = s.entered[static_cast<int>(clients::SafetyState::kRampToSafe)];
+  rep.tilt_stops = s.entered[static_cast<int>(clients::SafetyState::kStopped)];
+  rep.rejected_actions = s.rejected_actions;
+  rep.clamped_joints = s.clamped_joints;
+  rep.rate_limited_joints = s.rate_limited_joints;
+  rep.active_ticks = s.ticks_in[static_cast<int>(clients::SafetyState::kActive)];
+  eval::MetricsOptions mo;
+  mo.steady_after_s = c.steady_after_s();
+  rep.metrics = eval::ComputeMetrics(rep.log, mo);
+  if (!rep.log.empty()) {
+    const Eigen::Vector3d d = rep.log.back().base_pos - r->start_pos;
+    rep.distance_m = std::hypot(d.x(), d.y());
+  }
+  rep.sim_time_s = r->world->sim_time();
+  if (!lockstep) {
+    rep.world_lag_p99_ms = r->world_lag.QuantileMs(0.99);
+    rep.world_lag_max_ms = r->world_lag.max_us() / 1000.0;
+    rep.tick_lag_p99_ms = r->tick_lag.QuantileMs(0.99);
+  }
+}
+
+// Adds one robot's counts into the farm's sums.
+void AddToFarm(const FarmRobotReport& rep, FarmReport* report) {
+  report->rtt.Merge(rep.rtt);
+  report->ticks += rep.ticks;
+  report->sent += rep.sent;
+  report->answered += rep.answered;
+  report->late += rep.late;
+  report->lost += rep.lost;
+  report->no_session += rep.no_session;
+  report->holds += rep.holds;
+  report->crouches += rep.crouches;
+  report->resumes += rep.resumes;
+  report->tilt_stops += rep.tilt_stops;
+  report->falls += rep.falls;
+}
+
+}  // namespace
+
+FarmReport RunFarm(const proto::FarmConfig& in) {
+  ValidateFarmConfig(in);
+  const proto::FarmConfig c = Normalised(in);
+  auto logger = log::Get("farm");
+  const bool lockstep = c.clock() == "lockstep";
+  FarmReport report;
+  report.clock = c.clock();
+  report.duration_s = c.duration_s();
+  report.faults = c.faults();
+  const double period = ControlPeriod(c);
+  report.deadline_ms = 1e3 * (lockstep ? c.daemon().session().answer_deadline_s()
+                                       : std::min(c.daemon().session().answer_deadline_s(), 0.9 * period));
+  // The certificates (--tls), the server, the robots and their sessions; then the run.
+  std::unique_ptr<FarmPki> pki;
+  if (c.tls()) {
+    if (!c.serve()) throw ConfigError("tls: the farm makes its certificates only for its own server (serve)");
+    pki = std::make_unique<FarmPki>(c);
+    logger->info("farm: TLS 1.3 with a CA and {} robot certificates made for this run", pki->robots.size());
+  }
+  std::string host;
+  uint32_t port = 0;
+  const std::unique_ptr<InProcessServer> srv = StartServer(c, pki.get(), &report, &host, &port);
+  const auto robots = MakeRobots(c, pki.get(), host, port, lockstep, period);
+  logger->info("farm: {} robots, {} clock, {:.1f} s, server {}", robots.size(), c.clock(),
+               c.duration_s(), report.server);
+  OpenSessions(robots);
+  const std::string restart_error = RunClocks(robots, c, lockstep, srv.get(), &report);
   // Answers still in flight get a moment to arrive, then the sessions close.
   for (auto& r : robots) r->daemon->End();
-
-  // Reports.
   for (auto& r : robots) {
-    FarmRobotReport& rep = r->report;
-    for (auto& kv : r->exchanges->pending_) {
-      if (kv.second.answered) {  // came after its tick was over: late
-        ++rep.late;
-        rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, kv.second.answer_s - kv.second.intended_s) * 1e6));
-      } else {
-        ++rep.lost;
-        rep.rtt.RecordMissing();
-      }
-    }
-    r->exchanges->pending_.clear();
-    rep.fault_dropped_out = r->exchanges->dropped_out_;
-    rep.fault_dropped_back = r->exchanges->dropped_back_;
-    const auto sc = r->session->counters();
-    rep.session_answered = sc.answered;
-    rep.session_sent = sc.sent;
-    rep.sessions = sc.sessions;
-    const auto& s = r->daemon->safety().counters();
-    rep.holds = s.entered[static_cast<int>(clients::SafetyState::kHold)];
-    rep.crouches = s.entered[static_cast<int>(clients::SafetyState::kRampToSafe)];
-    rep.tilt_stops = s.entered[static_cast<int>(clients::SafetyState::kStopped)];
-    rep.rejected_actions = s.rejected_actions;
-    rep.clamped_joints = s.clamped_joints;
-    rep.rate_limited_joints = s.rate_limited_joints;
-    rep.active_ticks = s.ticks_in[static_cast<int>(clients::SafetyState::kActive)];
-    eval::MetricsOptions mo;
-    mo.steady_after_s = c.steady_after_s();
-    rep.metrics = eval::ComputeMetrics(rep.log, mo);
-    if (!rep.log.empty()) {
-      const Eigen::Vector3d d = rep.log.back().base_pos - r->start_pos;
-      rep.distance_m = std::hypot(d.x(), d.y());
-    }
-    rep.sim_time_s = r->world->sim_time();
-    if (!lockstep) {
-      rep.world_lag_p99_ms = r->world_lag.QuantileMs(0.99);
-      rep.world_lag_max_ms = r->world_lag.max_us() / 1000.0;
-      rep.tick_lag_p99_ms = r->tick_lag.QuantileMs(0.99);
-    }
-    report.rtt.Merge(rep.rtt);
-    report.ticks += rep.ticks;
-    report.sent += rep.sent;
-    report.answered += rep.answered;
-    report.late += rep.late;
-    report.lost += rep.lost;
-    report.no_session += rep.no_session;
-    report.holds += rep.holds;
-    report.crouches += rep.crouches;
-    report.resumes += rep.resumes;
-    report.tilt_stops += rep.tilt_stops;
-    report.falls += rep.falls;
-    report.robots.push_back(std::move(rep));
+    FinishRobot(r.get(), c, lockstep);
+    AddToFarm(r->report, &report);
+    report.robots.push_back(std::move(r->report));
   }
   if (!lockstep) {
     bool kept = true;
