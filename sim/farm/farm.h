@@ -4,7 +4,7 @@
 // one policy server: in this process (`serve`, which the farm can restart during the run) or at
 // an external address.
 //
-// Per robot the daemon's backend is in-process (FarmBackend in farm.cc): it reads the world's
+// Per robot the daemon's backend is in-process (FarmWorld in farm_world.h): it reads the world's
 // latest state and hands the daemon's joint command (targets, kp, kd) to the world's PD, as the
 // sim bridge (sim/bridge/sim_robot.h) does over the robots' low-level UDP wire; the link codec
 // itself is not exercised here (tests/sim/bridge does that).
