@@ -30,7 +30,7 @@ for a in $SERVE_ARGS; do farm_serve_args="$farm_serve_args --server.${a#--}"; do
 if [ "$BASELINE" = 1 ]; then
   rm -f "$OUT/ports.json"
   # shellcheck disable=SC2086
-  nice "$BIN/morphd" serve --tcp_port=0 --udp_port=0 --metrics_port=-1 --port_file "$OUT/ports.json" \
+  nice "$BIN/morphd" serve --bind_address=127.0.0.1 --tcp_port=0 --udp_port=0 --metrics_port=-1 --port_file "$OUT/ports.json" \
     --log.level=warn $SERVE_ARGS >"$OUT/serve.log" 2>&1 &
   server_pid=$!
   for _ in $(seq 100); do [ -s "$OUT/ports.json" ] && break; sleep 0.1; done

@@ -25,7 +25,7 @@ for key in ddpm60 ddim10; do
   else args="--scheduler.sampler=ddim --scheduler.steps=10"; sweep="$DDIM_SWEEP"; fi
   rm -f "$OUT/ports_$key.json"
   # shellcheck disable=SC2086
-  nice "$BIN/morphd" serve --tcp_port=0 --udp_port=0 --metrics_port=-1 --port_file "$OUT/ports_$key.json" \
+  nice "$BIN/morphd" serve --bind_address=127.0.0.1 --tcp_port=0 --udp_port=0 --metrics_port=-1 --port_file "$OUT/ports_$key.json" \
     --log.level=warn $args >"$OUT/serve_$key.log" 2>&1 &
   server_pid=$!
   for _ in $(seq 100); do [ -s "$OUT/ports_$key.json" ] && break; sleep 0.1; done
