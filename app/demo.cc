@@ -78,7 +78,7 @@ bool ServeStage(const proto::DemoFlags& f, proto::ServeConfig config,
                 const std::shared_ptr<const models::Policy>& policy,
                 const std::string& model_path) {
   std::printf("\n[2/2] policy server + %d virtual robots at 50 Hz for %.0f s on 127.0.0.1 "
-              "(server/ + sim/farm loadgen, real UDP/TCP wire protocol)\n",
+              "(server/ + loadgen/, real UDP/TCP wire protocol)\n",
               f.serve_robots(), f.serve_seconds());
   std::printf("  model: %s (%s)\n", policy->identity().c_str(),
               model_path.empty() ? "UNTRAINED random weights: no trained policy found"

@@ -1,5 +1,5 @@
 // The models/ verbs of the `morphd` CLI (`morphd train`) and its bench target
-// (`morphd bench policy`). sim/cli/verbs.cc lists them.
+// (`morphd bench policy`). app/verbs.cc lists them.
 #pragma once
 
 #include <vector>
