@@ -4,7 +4,7 @@ morphd_test(server_wire_test
   DEPS morphd::proto GTest::gtest_main)
 target_compile_definitions(server_wire_test PRIVATE MORPHD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 morphd_test(server_test
-  SOURCES server_test.cc test_client.cc
+  SOURCES server_test.cc server_hardening_test.cc server_tls_test.cc test_client.cc
   DEPS morphd::server GTest::gtest_main)
 
 # The real `morphd serve` binary answering a client written from proto/README.md alone (plain
