@@ -14,6 +14,7 @@
 #include <fstream>
 #include <regex>
 #include <sstream>
+#include <memory>
 #include <thread>
 
 #include "clients/session.h"
@@ -85,6 +86,19 @@ class RealServerTest : public morphd::testing::LogCheckedTest {
     }
     return 1e9;
   }
+  // A session configured with servers `a` then `b`, started and answered by `a`.
+  std::unique_ptr<ClientSession> SessionOnFirstOf(const ServeProcess& a, const ServeProcess& b) {
+    EXPECT_GT(a.tcp_port(), 0);
+    EXPECT_GT(b.tcp_port(), 0);
+    proto::SessionConfig cfg;
+    cfg.add_server()->set_tcp_port(a.tcp_port());
+    cfg.add_server()->set_tcp_port(b.tcp_port());
+    auto s = std::make_unique<ClientSession>(cfg, testing::Go1Description());
+    s->Start();
+    EXPECT_LT(TimeToAnswer(*s, 3.0), 2.0);
+    EXPECT_EQ(s->server_index(), 0);
+    return s;
+  }
 };
 
 TEST_F(RealServerTest, SessionWithTheRealServerGetsActions) {
@@ -105,15 +119,9 @@ TEST_F(RealServerTest, SessionWithTheRealServerGetsActions) {
 TEST_F(RealServerTest, FailoverBetweenRealServersWithinASecond) {
   ExpectLog(spdlog::level::warn, "server closed the connection");
   ServeProcess a("fa"), b("fb");
-  ASSERT_GT(a.tcp_port(), 0);
-  ASSERT_GT(b.tcp_port(), 0);
-  proto::SessionConfig cfg;
-  cfg.add_server()->set_tcp_port(a.tcp_port());
-  cfg.add_server()->set_tcp_port(b.tcp_port());
-  ClientSession s(cfg, testing::Go1Description());
-  s.Start();
-  ASSERT_LT(TimeToAnswer(s, 3.0), 2.0);
-  EXPECT_EQ(s.server_index(), 0);
+  auto session = SessionOnFirstOf(a, b);
+  if (HasFailure()) return;
+  ClientSession& s = *session;
   a.Kill(SIGKILL);
   const double t = TimeToAnswer(s, 3.0);
   EXPECT_LT(t, 1.0) << "failover took " << t << " s";
@@ -125,15 +133,9 @@ TEST_F(RealServerTest, FailoverBetweenRealServersWithinASecond) {
 TEST_F(RealServerTest, SigtermDrainsTheSessionToTheNextServer) {
   ExpectLog(spdlog::level::warn, "server draining: moving to the next server");
   ServeProcess a("da"), b("db");
-  ASSERT_GT(a.tcp_port(), 0);
-  ASSERT_GT(b.tcp_port(), 0);
-  proto::SessionConfig cfg;
-  cfg.add_server()->set_tcp_port(a.tcp_port());
-  cfg.add_server()->set_tcp_port(b.tcp_port());
-  ClientSession s(cfg, testing::Go1Description());
-  s.Start();
-  ASSERT_LT(TimeToAnswer(s, 3.0), 2.0);
-  EXPECT_EQ(s.server_index(), 0);
+  auto session = SessionOnFirstOf(a, b);
+  if (HasFailure()) return;
+  ClientSession& s = *session;
   // SIGTERM while the robot ticks at 50 Hz: drain (default drain_timeout_ms 5000), exit.
   double exit_s = 0;
   const double t0 = MonotonicSeconds();
