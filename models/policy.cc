@@ -255,8 +255,9 @@ struct Workspace::Impl {
       if (stop) return;
       seen = generation;
       const Policy* p = job_policy;
+      const bool mine = i < job_chunks;  // helpers beyond the job's chunks have none
       lock.unlock();
-      Chunk(*p, i);
+      if (mine) Chunk(*p, i);
       lock.lock();
       if (--pending == 0) cv_done.notify_one();
     }

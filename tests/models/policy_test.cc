@@ -107,6 +107,39 @@ TEST_F(PolicyTest, MixedBatchRowEqualsRowAlone) {
   }
 }
 
+// Batches of >= 32 rows are cut over the Workspace's helper threads (16 rows a chunk at
+// least): 40 rows make 2 chunks, so with 3 or 4 threads some helpers have no chunk. Every row
+// still equals the row sampled alone, on any thread count.
+TEST_F(PolicyTest, BatchesCutOverHelperThreadsEqualTheRowAlone) {
+  auto p = RandomPolicy();
+  constexpr int kRows = 40;
+  std::vector<obs::PolicyInput> inputs;
+  std::vector<SampleOptions> opts;
+  std::vector<int> rows;
+  for (int r = 0; r < kRows; ++r) {
+    inputs.push_back(RandomInput(300 + r, r));
+    SampleOptions o;
+    o.seed = 3000 + r;
+    if (r % 2 == 1) o = {SamplerKind::kDdim, 30 + r % 20, 0.3f, 3000u + r};
+    opts.push_back(o);
+    rows.push_back(r);
+  }
+  std::vector<Act> alone;
+  for (int r = 0; r < kRows; ++r) alone.push_back(SampleAlone(*p, inputs[r], opts[r]));
+  for (int threads : {1, 2, 3, 4}) {
+    Workspace ws(*p, kRows, threads);
+    for (int r = 0; r < kRows; ++r) BeginRow(*p, ws, r, inputs[r], opts[r]);
+    for (int i = 0; i < 60; ++i) StepRows(*p, ws, rows);  // 40 rows for the first 30 steps
+    for (int r = 0; r < kRows; ++r) {
+      ASSERT_EQ(RemainingSteps(ws, r), 0) << threads << " " << r;
+      Act batched{};
+      ASSERT_TRUE(ReadAction(*p, ws, r, batched));
+      for (int i = 0; i < 12; ++i)
+        EXPECT_NEAR(batched[i], alone[r][i], 1e-5) << threads << " threads, row " << r << " " << i;
+    }
+  }
+}
+
 TEST_F(PolicyTest, ShortenRowFinishesWithDeterministicDdim) {
   auto p = RandomPolicy();
   Workspace ws(*p, 2);
