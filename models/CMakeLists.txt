@@ -26,7 +26,7 @@ endif()
 set_property(SOURCE ${MORPHD_KERNEL_SOURCES} APPEND PROPERTY COMPILE_OPTIONS "-ffp-contract=fast")
 
 morphd_library(models
-  SOURCES policy.cc kernels.cc ${MORPHD_KERNEL_SOURCES} schedule.cc layout.cc model_file.cc
+  SOURCES policy.cc workspace.cc thread_pool.cc kernels.cc ${MORPHD_KERNEL_SOURCES} schedule.cc layout.cc model_file.cc
   DEPS morphd::proto Eigen3::Eigen Threads::Threads
 )
 if(MORPHD_X86_KERNELS)

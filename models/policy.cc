@@ -1,85 +1,23 @@
+// The policy at inference time: loading (Policy), the sampler options, and the forward pass
+// over a Workspace (BeginRow, StepRows, ReadAction, Sample) plus the plain reference path.
+// The Workspace's state and construction are in models/workspace.h/.cc, its helper threads
+// in models/thread_pool.h/.cc, the weight layout in models/policy_internal.h.
 #include "models/policy.h"
 
 #include <Eigen/Core>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
-#include <ctime>
 #include <stdexcept>
 
 #include "models/kernels.h"
 #include "models/layout.h"
+#include "models/policy_internal.h"
 #include "models/sampler.h"
+#include "models/workspace.h"
 #include "proto/version.h"
 
 namespace morphd::models {
-namespace {
-
-using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using Vec = Eigen::VectorXf;
-using MapRowMat = Eigen::Map<const RowMat>;
-using MapVec = Eigen::Map<const Vec>;
-
-// 64-byte aligned float buffer, allocated once.
-class Buffer {
- public:
-  Buffer() = default;
-  explicit Buffer(size_t n) : n_(n) {
-    const size_t bytes = std::max<size_t>(64, (n * sizeof(float) + 63) / 64 * 64);
-    p_ = static_cast<float*>(std::aligned_alloc(64, bytes));
-    if (!p_) throw std::bad_alloc();
-    std::memset(p_, 0, bytes);
-  }
-  Buffer(Buffer&& o) noexcept : p_(o.p_), n_(o.n_) { o.p_ = nullptr; }
-  Buffer& operator=(Buffer&& o) noexcept {
-    std::swap(p_, o.p_);
-    std::swap(n_, o.n_);
-    return *this;
-  }
-  ~Buffer() { std::free(p_); }
-  float* data() { return p_; }
-  const float* data() const { return p_; }
-  size_t size() const { return n_; }
-
- private:
-  float* p_ = nullptr;
-  size_t n_ = 0;
-};
-
-inline float EluScalar(float x) { return x > 0.f ? x : std::expm1(x); }
-inline float Sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
-
-}  // namespace
-
-// Weights re-laid out for inference, plus the constant tables.
-struct Policy::Packed {
-  Layout L;
-  std::vector<float> params;  // flat, layout order (reference path and encoders)
-  // Normalisation.
-  std::vector<float> in_mean, in_inv_std, act_mean, act_std;
-  // First layer, condition part: width x cond_dim (row-major), and its bias.
-  RowMat w0_cond;
-  Vec b0;
-  // Time table: K x width, row k = W0_t (W_t k/K + b_t) (diffusion only).
-  RowMat time_table;
-  // Packed weights: layer 0's x part (12 -> width), then layers 1..L-1.
-  std::vector<Buffer> wp;      // wp[l]
-  std::vector<Buffer> bias;    // padded biases of layers 1..L-1 (bias[0] unused)
-  int out_pad = 16;            // padded action width
-  std::vector<DdpmCoeffs> ddpm;  // per timestep
-
-  const float* P(int idx) const { return params.data() + L.tensors[idx].offset; }
-  MapRowMat M(int idx) const {
-    const auto& t = L.tensors[idx];
-    return MapRowMat(params.data() + t.offset, t.rows, t.cols);
-  }
-  MapVec V(int idx) const {
-    const auto& t = L.tensors[idx];
-    return MapVec(params.data() + t.offset, t.rows);
-  }
-};
 
 Policy::~Policy() = default;
 
@@ -213,123 +151,7 @@ int64_t Policy::step_macs() const { return packed_->L.step_macs(); }
 int64_t Policy::begin_macs() const { return packed_->L.begin_macs(); }
 
 // ------------------------------------------------------------------------------------------
-// Workspace
-
-struct Workspace::Impl {
-  // Architecture it was made for.
-  int width = 0, cond_dim = 0, hidden = 0, K = 0, act = 0, out_pad = 16, layers = 0;
-  size_t n_params = 0;
-  // Per-row state.
-  Buffer x;          // max_rows x 16: the row's current sample (normalised units)
-  Buffer cond;       // max_rows x width: condition part of layer 0 (bias included)
-  std::vector<int> ts;      // max_rows x K: the row's timesteps, descending
-  std::vector<int> n_ts, pos;
-  std::vector<float> eta;
-  std::vector<uint8_t> ddim, begun;
-  std::vector<Rng> rng;
-  // Batch buffers (indexed by position in the batch).
-  std::vector<int> batch;   // row indices of this StepRows call
-  Buffer x0, c, a, b, out;  // max_rows x {16, width, width, width, 16}
-  // BeginRow scratch.
-  Vec z_in, h, gi, gh, feat;
-  // Helper threads.
-  std::vector<std::thread> pool;
-  std::mutex mu;
-  std::condition_variable cv_go, cv_done;
-  uint64_t generation = 0;
-  int pending = 0;
-  bool stop = false;
-  const Policy* job_policy = nullptr;
-  int job_rows = 0, job_chunks = 1;
-
-  void Chunk(const Policy& p, int i) {
-    const int b0 = static_cast<int>(int64_t{job_rows} * i / job_chunks);
-    const int b1 = static_cast<int>(int64_t{job_rows} * (i + 1) / job_chunks);
-    if (b1 > b0) Forward(p, b0, b1);
-  }
-  void Worker(int i) {
-    uint64_t seen = 0;
-    for (;;) {
-      std::unique_lock<std::mutex> lock(mu);
-      cv_go.wait(lock, [&] { return stop || generation != seen; });
-      if (stop) return;
-      seen = generation;
-      const Policy* p = job_policy;
-      const bool mine = i < job_chunks;  // helpers beyond the job's chunks have none
-      lock.unlock();
-      if (mine) Chunk(*p, i);
-      lock.lock();
-      if (--pending == 0) cv_done.notify_one();
-    }
-  }
-  void Forward(const Policy& p, int b0, int b1);
-  void Update(const Policy& p, int bi);
-};
-
-Workspace::Workspace(const Policy& policy, int max_rows, int threads)
-    : max_rows_(max_rows), threads_(threads), impl_(std::make_unique<Impl>()) {
-  if (max_rows < 1) throw std::invalid_argument("Workspace: max_rows must be >= 1");
-  if (threads < 1 || threads > 256) throw std::invalid_argument("Workspace: threads must be 1..256");
-  const auto& k = policy.packed();
-  Impl& w = *impl_;
-  w.width = k.L.width;
-  w.cond_dim = k.L.cond_dim;
-  w.hidden = k.L.hidden;
-  w.K = policy.diffusion_steps();
-  w.act = k.L.action_dim;
-  w.out_pad = k.out_pad;
-  w.layers = k.L.layers;
-  w.n_params = k.L.total;
-  const size_t R = static_cast<size_t>(max_rows);
-  w.x = Buffer(R * w.out_pad);
-  w.cond = Buffer(R * w.width);
-  w.ts.assign(R * w.K, 0);
-  w.n_ts.assign(R, 0);
-  w.pos.assign(R, 0);
-  w.eta.assign(R, 0.f);
-  w.ddim.assign(R, 0);
-  w.begun.assign(R, 0);
-  w.rng.assign(R, Rng(0));
-  w.batch.assign(R, 0);
-  w.x0 = Buffer(R * w.out_pad);
-  w.c = Buffer(R * w.width);
-  w.a = Buffer(R * w.width);
-  w.b = Buffer(R * w.width);
-  w.out = Buffer(R * w.out_pad);
-  w.z_in.setZero(k.L.input_dim);
-  w.h.setZero(w.hidden);
-  w.gi.setZero(3 * w.hidden);
-  w.gh.setZero(3 * w.hidden);
-  w.feat.setZero(w.cond_dim);
-  for (int i = 1; i < threads; ++i) w.pool.emplace_back([this, i] { impl_->Worker(i); });
-}
-
-Workspace::~Workspace() {
-  {
-    std::lock_guard<std::mutex> lock(impl_->mu);
-    impl_->stop = true;
-  }
-  impl_->cv_go.notify_all();
-  for (auto& t : impl_->pool) t.join();
-}
-
-namespace {
-
-void CheckCompatible(const Policy& p, const Workspace& ws) {
-  const auto& w = ws.impl();
-  const auto& L = p.packed().L;
-  if (w.width != L.width || w.cond_dim != L.cond_dim || w.hidden != L.hidden ||
-      w.K != p.diffusion_steps() || w.layers != L.layers || w.n_params != L.total)
-    throw std::invalid_argument("Workspace was made for a policy of another architecture");
-}
-
-void CheckRow(const Workspace& ws, int row) {
-  if (row < 0 || row >= ws.max_rows())
-    throw std::invalid_argument("row " + std::to_string(row) + " outside 0.." +
-                                std::to_string(ws.max_rows() - 1));
-}
-
-}  // namespace
+// The forward pass over a Workspace
 
 void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& in,
               const SampleOptions& opt) {
@@ -485,6 +307,18 @@ void Workspace::Impl::Update(const Policy& p, int bi) {
   ++pos[row];
 }
 
+namespace {
+
+// Chunk i of the current StepRows job (ChunkPool::Run calls it on the helper threads).
+void RunChunk(void* ctx, int i) {
+  auto& w = *static_cast<Workspace::Impl*>(ctx);
+  const int b0 = static_cast<int>(int64_t{w.job_rows} * i / w.job_chunks);
+  const int b1 = static_cast<int>(int64_t{w.job_rows} * (i + 1) / w.job_chunks);
+  if (b1 > b0) w.Forward(*w.job_policy, b0, b1);
+}
+
+}  // namespace
+
 void StepRows(const Policy& p, Workspace& ws, std::span<const int> rows) {
   CheckCompatible(p, ws);
   auto& w = ws.impl();
@@ -504,42 +338,10 @@ void StepRows(const Policy& p, Workspace& ws, std::span<const int> rows) {
     w.Forward(p, 0, n);
     return;
   }
-  {
-    // Every helper wakes and takes chunk i (empty when i >= chunks).
-    std::lock_guard<std::mutex> lock(w.mu);
-    w.job_policy = &p;
-    w.job_rows = n;
-    w.job_chunks = chunks;
-    w.pending = ws.threads() - 1;
-    ++w.generation;
-  }
-  w.cv_go.notify_all();
-  w.Chunk(p, 0);
-  std::unique_lock<std::mutex> lock(w.mu);
-  w.cv_done.wait(lock, [&] { return w.pending == 0; });
-}
-
-int RemainingSteps(const Workspace& ws, int row) {
-  CheckRow(ws, row);
-  const auto& w = ws.impl();
-  if (!w.begun[row]) return 0;
-  return w.n_ts[row] - w.pos[row];
-}
-
-void ShortenRow(const Policy& p, Workspace& ws, int row, int steps) {
-  CheckCompatible(p, ws);
-  CheckRow(ws, row);
-  if (steps < 1) throw std::invalid_argument("ShortenRow: steps must be >= 1");
-  auto& w = ws.impl();
-  if (!w.begun[row] || !p.is_diffusion() || w.pos[row] >= w.n_ts[row]) return;
-  int* ts = w.ts.data() + static_cast<size_t>(row) * w.K;
-  const int t_now = ts[w.pos[row]];
-  const int S = std::min(steps, t_now + 1);
-  Schedule::ShortenedTimesteps(t_now, S, ts);
-  w.n_ts[row] = S;
-  w.pos[row] = 0;
-  w.ddim[row] = 1;
-  w.eta[row] = 0.f;
+  w.job_policy = &p;
+  w.job_rows = n;
+  w.job_chunks = chunks;
+  w.pool->Run(&RunChunk, &w, chunks);
 }
 
 bool ReadAction(const Policy& p, const Workspace& ws, int row, std::span<float, 12> out) {
