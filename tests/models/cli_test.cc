@@ -9,6 +9,7 @@
 
 #include "models/policy.h"
 #include "proto/dataset_file.h"
+#include "proto/gait.h"
 #include "tests/models/test_inputs.h"
 #include "tests/support/log_checked_test.h"
 
@@ -52,6 +53,66 @@ TEST_F(CliTest, TrainsFromDatasetFile) {
                    "--train.batch", "16", "--arch.mlp_width", "16", "--arch.mlp_layers", "2"}),
             0);
   EXPECT_FALSE(Policy::LoadFile(model)->is_diffusion());
+  std::filesystem::remove(data);
+  std::filesystem::remove(model);
+}
+
+// Samples of go1 trot, stoch4 trot and stoch4 pace (100 each) in one dataset file.
+void WriteTaggedDataset(const std::string& path) {
+  std::filesystem::remove(path);
+  dataset::Writer w(path, dataset::Writer::Mode::kTruncate, "exclude test", 64);
+  const std::pair<const char*, Gait> cells[] = {
+      {"go1", Gait::kTrot}, {"stoch4", Gait::kTrot}, {"stoch4", Gait::kPace}};
+  int i = 0;
+  for (const auto& [robot, gait] : cells)
+    for (int k = 0; k < 100; ++k, ++i) {
+      dataset::Sample s;
+      s.input = testing::RandomInput(i, i % 3);
+      for (int j = 0; j < 12; ++j) s.action[j] = 0.1f * s.input.command[0] + 0.01f * j;
+      s.robot = robot;
+      s.robot_index = std::string(robot) == "go1" ? 0 : 1;
+      s.gait = static_cast<uint32_t>(gait);
+      w.Add(s);
+    }
+}
+
+TEST_F(CliTest, ExcludeLeavesOutRobotGaitCells) {
+  const std::string data = ::testing::TempDir() + "/morphd_cli_exclude.dataset";
+  const std::string model = ::testing::TempDir() + "/morphd_cli_exclude.model";
+  WriteTaggedDataset(data);
+  const std::vector<std::string> small = {"--out", model, "--train.steps", "2", "--train.batch",
+                                          "16", "--arch.mlp_width", "16", "--arch.mlp_layers", "2"};
+  auto with = [&](std::vector<std::string> a) {
+    a.insert(a.end(), small.begin(), small.end());
+    return a;
+  };
+  ASSERT_EQ(Train(with({"--data", data, "--exclude", "stoch4:trot"})), 0);
+  EXPECT_TRUE(Logged("--exclude stoch4:trot: left out 100 samples"));
+  EXPECT_TRUE(Logged("read 200 samples"));
+  EXPECT_THAT(Policy::LoadFile(model)->meta().provenance().note(),
+              ::testing::HasSubstr("excluding stoch4:trot (100 samples)"));
+  // Two cells, and --max_samples counts what is kept.
+  ASSERT_EQ(Train(with({"--data", data, "--exclude=go1:trot,stoch4:pace", "--max_samples", "50"})), 0);
+  EXPECT_TRUE(Logged("--exclude go1:trot: left out 100 samples"));
+  EXPECT_TRUE(Logged("--exclude stoch4:pace: left out 100 samples"));
+  EXPECT_TRUE(Logged("read 50 samples"));
+
+  // Bad cells are usage errors naming what is wrong.
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(Train(with({"--data", data, "--exclude", "stoch9:trot"})), 2);
+  EXPECT_EQ(Train(with({"--data", data, "--exclude", "stoch4:gallop"})), 2);
+  EXPECT_EQ(Train(with({"--data", data, "--exclude", "stoch4"})), 2);
+  EXPECT_EQ(Train(with({"--data", data, "--exclude", "go1:pace"})), 2);  // no such samples
+  EXPECT_EQ(Train(with({"--data", data, "--exclude", "go1:trot,go1:trot"})), 2);
+  EXPECT_EQ(Train(with({"--synthetic", "100", "--exclude", "go1:trot"})), 2);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(err, ::testing::HasSubstr("unknown robot 'stoch9'"));
+  EXPECT_THAT(err, ::testing::HasSubstr("has: go1, stoch4"));
+  EXPECT_THAT(err, ::testing::HasSubstr("unknown gait 'gallop'"));
+  EXPECT_THAT(err, ::testing::HasSubstr("'stoch4' is not robot:gait"));
+  EXPECT_THAT(err, ::testing::HasSubstr("has no go1:pace samples"));
+  EXPECT_THAT(err, ::testing::HasSubstr("go1:trot is given twice"));
+  EXPECT_THAT(err, ::testing::HasSubstr("--exclude needs --data"));
   std::filesystem::remove(data);
   std::filesystem::remove(model);
 }
