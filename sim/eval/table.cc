@@ -43,8 +43,10 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
   for (const auto& g : gaits)
     if (!GaitFromName(g)) throw ConfigError("--gaits: unknown gait '" + g + "'");
   for (const auto& c : cases)
-    if (c != "flat" && c != "slope" && c != "lateral" && c != "yaw" && c != "transition")
-      throw ConfigError("--cases: unknown case '" + c + "' (flat, slope, lateral, yaw, transition)");
+    if (c != "flat" && c != "slope" && c != "downhill" && c != "lateral" && c != "yaw" &&
+        c != "combined" && c != "transition")
+      throw ConfigError("--cases: unknown case '" + c +
+                        "' (flat, slope, downhill, lateral, yaw, combined, transition)");
   std::vector<proto::RobotDescription> descriptions;
   for (const auto& r : robots) descriptions.push_back(sim::LoadRobot(r));
 
@@ -68,7 +70,9 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
         spec.keep_ticks = false;
         cell.axis = c == "lateral" ? 1 : c == "yaw" ? 2 : 0;
         cell.command = c == "lateral" ? config.vy() : c == "yaw" ? config.wz() : config.vx();
-        cell.slope_deg = c == "slope" ? config.slope() : 0.0;
+        cell.command3[cell.axis] = cell.command;
+        if (c == "combined") cell.command3 = {config.vx(), config.combined_vy(), config.wz()};
+        cell.slope_deg = c == "slope" ? config.slope() : c == "downhill" ? -config.slope() : 0.0;
         spec.world.slope_deg = cell.slope_deg;
         std::vector<Gait> seq;
         if (c == "transition") {
@@ -82,7 +86,7 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
           s.start_s = k * config.transition_s();
           s.command.gait = seq[k];
           s.command.theta = GaitTheta(seq[k]);
-          s.command.velocity[cell.axis] = static_cast<float>(cell.command);
+          for (int a = 0; a < 3; ++a) s.command.velocity[a] = static_cast<float>(cell.command3[a]);
           s.gait_frequency = frequency(robots[r], seq[k], cell.slope_deg);
           spec.commands.push_back(s);
         }
@@ -151,6 +155,7 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
       cell.episodes.push_back(ep);
       cell.survived += m.survived;
       cell.mean_velocity += m.mean_velocity[cell.axis] / runs.size();
+      for (int a = 0; a < 3; ++a) cell.mean3[a] += m.mean_velocity[a] / runs.size();
       cell.rms_error += m.rms_error[cell.axis] / runs.size();
       cell.worst_error = std::max(cell.worst_error, std::abs(m.mean_velocity[cell.axis] - cell.command));
       cell.gait_match += m.gait_match / runs.size();
@@ -169,14 +174,28 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
     cell.mean_error = cell.mean_velocity - cell.command;
     std::vector<std::string> why;
     if (cell.survived < cell.seeds) why.push_back(fmt::format("survival {}/{}", cell.survived, cell.seeds));
-    if (std::abs(cell.mean_error) > kVelocityTolerance)
+    if (cell.case_name == "combined") {
+      // Every commanded axis must track, not only the reported one.
+      const char* names[3] = {"vx", "vy", "wz"};
+      for (int a = 0; a < 3; ++a)
+        if (std::abs(cell.mean3[a] - cell.command3[a]) > kVelocityTolerance)
+          why.push_back(fmt::format("|{} error| {:.3f} > {}", names[a],
+                                    std::abs(cell.mean3[a] - cell.command3[a]), kVelocityTolerance));
+    } else if (std::abs(cell.mean_error) > kVelocityTolerance) {
       why.push_back(fmt::format("|mean error| {:.3f} > {}", std::abs(cell.mean_error), kVelocityTolerance));
+    }
     if (cell.gait_match < kMatchBar) why.push_back(fmt::format("match {:.3f} < {}", cell.gait_match, kMatchBar));
     cell.pass = why.empty();
     for (size_t i = 0; i < why.size(); ++i) cell.why += (i ? "; " : "") + why[i];
   }
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return result;
+}
+
+std::string CaseLabel(const CellResult& c) {
+  if (c.case_name == "slope" || c.case_name == "downhill")
+    return c.case_name + fmt::format("{:.0f}", std::abs(c.slope_deg));
+  return c.case_name;
 }
 
 std::string TableText(const TableResult& t, const proto::EvalConfig& config) {
@@ -193,13 +212,22 @@ std::string TableText(const TableResult& t, const proto::EvalConfig& config) {
   int passed = 0;
   for (const auto& c : t.cells) {
     o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7.2f} {:>5}/{:<2} {:>8.3f} {:>+7.3f} {:>7.3f} {:>7.3f} {:>7.3f} {:>7}{}  {}\n",
-                     c.robot, c.gait, c.case_name + (c.case_name == "slope" ? fmt::format("{:.0f}", c.slope_deg) : ""),
+                     c.robot, c.gait, CaseLabel(c),
                      axes[c.axis], c.command, c.survived, c.seeds, c.mean_velocity, c.mean_error,
                      c.rms_error, c.gait_match, c.foot_slip,
                      c.settle_cycles < 0 ? std::string("-") : fmt::format("{:.2f}", c.settle_cycles),
                      act ? fmt::format(" {:>7.4f}", c.action_rms) : "",
                      c.pass ? "pass" : "FAIL: " + c.why);
     passed += c.pass;
+  }
+  bool any_combined = false;
+  for (const auto& c : t.cells) {
+    if (c.case_name != "combined") continue;
+    if (!any_combined) o += "\ncombined command, every axis (mean over seeds; command in brackets):\n";
+    any_combined = true;
+    o += fmt::format("{:<8} {:<9} vx {:>6.3f} [{:.2f}]  vy {:>6.3f} [{:.2f}]  wz {:>6.3f} [{:.2f}]\n",
+                     c.robot, c.gait, c.mean3[0], c.command3[0], c.mean3[1], c.command3[1],
+                     c.mean3[2], c.command3[2]);
   }
   o += fmt::format("\n{}/{} cells pass; {:.0f} s simulated in {:.0f} s wall ({:.1f}x real time)\n",
                    passed, t.cells.size(), t.sim_s, t.wall_s, t.wall_s > 0 ? t.sim_s / t.wall_s : 0.0);
@@ -224,6 +252,10 @@ proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& con
     cell->set_axis(c.axis);
     cell->set_command(num(c.command));
     cell->set_slope_deg(num(c.slope_deg));
+    for (int a = 0; a < 3; ++a) {
+      cell->add_command_xyz(num(c.command3[a]));
+      cell->add_mean_velocity_xyz(num(c.mean3[a]));
+    }
     cell->set_seeds(c.seeds);
     cell->set_survived(c.survived);
     cell->set_mean_velocity(num(c.mean_velocity));

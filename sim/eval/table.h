@@ -1,9 +1,10 @@
-// The evaluation table of `morphd eval`: robot x gait x case (flat, slope, lateral, yaw,
-// transition), each cell a number of randomised seeds, run in parallel worker threads with one
+// The evaluation table of `morphd eval`: robot x gait x case (flat, slope, downhill, lateral,
+// yaw, combined, transition), each cell a number of randomised seeds, run in parallel worker threads with one
 // World and one controller per worker. Reused for the learned policy (pass another factory).
 // Thread-safety: EvaluateTable is called from one thread; the factory is called from workers.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -39,7 +40,9 @@ struct CellResult {
   std::string robot, gait, case_name;  // gait "sequence" for the transition case
   int axis = 0;                // commanded axis: 0 vx, 1 vy, 2 wz
   double command = 0;          // its value (m/s or rad/s)
-  double slope_deg = 0;
+  std::array<double, 3> command3{};  // the whole command (vx, vy, wz): combined sets all three
+  std::array<double, 3> mean3{};     // mean over seeds of the steady-part mean on each axis
+  double slope_deg = 0;        // < 0: downhill
   int seeds = 0, survived = 0;
   double mean_velocity = 0;    // mean over seeds of the steady-part mean on `axis`
   double mean_error = 0;       // mean_velocity - command
@@ -67,6 +70,8 @@ TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFacto
                           const FrequencyFn& frequency);
 
 std::string TableText(const TableResult& t, const proto::EvalConfig& config);
+// The case column of the table: "slope15", "downhill15", else the case name.
+std::string CaseLabel(const CellResult& c);
 // The table as its result message (proto/results.proto EvalTable; figures to 5 significant
 // digits) and as one line of JSON.
 proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& config);

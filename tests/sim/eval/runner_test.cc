@@ -16,7 +16,10 @@ using RunnerTest = testing::LogCheckedTest;
 class Recorder : public Controller {
  public:
   std::string name() const override { return "recorder"; }
-  void Reset(const sim::EpisodeConfig&, const sim::SensorReading&) override { ++resets; }
+  void Reset(const sim::EpisodeConfig& config, const sim::SensorReading&) override {
+    ++resets;
+    slopes.push_back(config.slope_deg);
+  }
   obs::Action Act(const sim::SensorReading& r, const obs::PolicyInput& in,
                   const Command& c) override {
     inputs.push_back(in);
@@ -37,6 +40,7 @@ class Recorder : public Controller {
   std::vector<obs::PolicyInput> inputs;
   std::vector<sim::SensorReading> readings;
   std::vector<Command> commands;
+  std::vector<double> slopes;  // of each episode, from Reset
 };
 
 EpisodeSpec Standing(double seconds) {
@@ -141,6 +145,73 @@ TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
   ASSERT_EQ(back.cells(0).episodes_size(), 3);
   EXPECT_EQ(back.cells(0).episodes(2).seed(), static_cast<double>(config.seed() + 2));
   EXPECT_TRUE(back.cells(0).episodes(2).action_rms().has_null_value());  // not measured
+}
+
+TEST_F(RunnerTest, DownhillDescendsAndCombinedCommandsEveryAxisAndChecksEach) {
+  proto::EvalConfig config;
+  config.set_robots("go1");
+  config.set_gaits("trot");
+  config.set_cases("downhill,combined");
+  config.set_seeds(1);
+  config.set_duration(4);
+  config.set_workers(1);
+  config.set_randomize(false);
+  // The table owns (and ends) its workers' controllers: each leaves what it saw here.
+  struct Keeper : Recorder {
+    explicit Keeper(std::vector<Recorder>* out) : out(out) {}
+    ~Keeper() override { out->push_back(*this); }
+    std::vector<Recorder>* out;
+  };
+  std::vector<Recorder> made;
+  const TableResult t = EvaluateTable(
+      config, [&] { return std::make_unique<Keeper>(&made); },
+      [](const std::string&, Gait, double) { return 2.0; });
+  ASSERT_EQ(t.cells.size(), 2u);
+  const CellResult& down = t.cells[0];
+  const CellResult& both = t.cells[1];
+  EXPECT_EQ(down.case_name, "downhill");
+  EXPECT_DOUBLE_EQ(down.slope_deg, -config.slope());
+  EXPECT_EQ(CaseLabel(down), "downhill15");
+  EXPECT_EQ(both.case_name, "combined");
+  EXPECT_DOUBLE_EQ(both.slope_deg, 0.0);
+  EXPECT_DOUBLE_EQ(both.command3[0], config.vx());
+  EXPECT_DOUBLE_EQ(both.command3[1], config.combined_vy());
+  EXPECT_DOUBLE_EQ(both.command3[2], config.wz());
+  // One worker ran both episodes: downhill first (a descending world), then the combined command.
+  ASSERT_EQ(made.size(), 1u);
+  const Recorder& r = made[0];
+  ASSERT_EQ(r.slopes.size(), 2u);
+  EXPECT_DOUBLE_EQ(r.slopes[0], -config.slope());
+  EXPECT_DOUBLE_EQ(r.slopes[1], 0.0);
+  const Command& last = r.commands.back();
+  EXPECT_FLOAT_EQ(last.velocity[0], static_cast<float>(config.vx()));
+  EXPECT_FLOAT_EQ(last.velocity[1], static_cast<float>(config.combined_vy()));
+  EXPECT_FLOAT_EQ(last.velocity[2], static_cast<float>(config.wz()));
+  EXPECT_FLOAT_EQ(r.commands.front().velocity[1], 0.f);  // downhill commands vx only
+  // A controller that stands still tracks none of the three axes: each is named as failing.
+  EXPECT_FALSE(both.pass);
+  EXPECT_NE(both.why.find("vx error"), std::string::npos) << both.why;
+  EXPECT_NE(both.why.find("vy error"), std::string::npos) << both.why;
+  EXPECT_NE(both.why.find("wz error"), std::string::npos) << both.why;
+  proto::EvalTable back;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(TableJson(t, config), &back).ok());
+  ASSERT_EQ(back.cells(1).command_xyz_size(), 3);
+  EXPECT_DOUBLE_EQ(back.cells(1).command_xyz(1), config.combined_vy());
+  ASSERT_EQ(back.cells(1).mean_velocity_xyz_size(), 3);
+}
+
+TEST_F(RunnerTest, TableRefusesAnUnknownCaseNamingIt) {
+  proto::EvalConfig config;
+  config.set_robots("go1");
+  config.set_cases("flat,uphil");
+  try {
+    EvaluateTable(config, [] { return std::make_unique<Recorder>(); },
+                  [](const std::string&, Gait, double) { return 2.0; });
+    FAIL() << "no error for an unknown case";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("'uphil'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("downhill"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

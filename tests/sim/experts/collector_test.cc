@@ -59,7 +59,7 @@ TEST_F(CollectorTest, WritesEvenSamplesPerGaitWithTagsAndResumes) {
       int axes = 0;
       for (float v : x.input.command) axes += v != 0.f;
       EXPECT_LE(axes, 1);
-      EXPECT_GE(x.slope_deg, 0.f);
+      EXPECT_GE(x.slope_deg, -16.f);  // a share of the sloped episodes walks down
       EXPECT_LE(x.slope_deg, 16.f);
       EXPECT_LT(x.step, 50u);
       // The history's newest step holds the last action (the same episode's previous sample).
@@ -110,6 +110,29 @@ TEST_F(CollectorTest, WarnsOfCellsAtScaledGainsUnlessDescriptionGains) {
   const auto lines = Lines();
   for (size_t i = before; i < lines.size(); ++i)
     EXPECT_EQ(lines[i].text.find("scales the PD gains"), std::string::npos) << lines[i].text;
+}
+
+TEST_F(CollectorTest, DownhillFractionFlipsTheSlopeOfSlopedEpisodes) {
+  proto::CollectConfig c = Tiny(60);
+  c.set_gaits("trot");
+  c.set_flat_fraction(0);
+  c.set_downhill_fraction(1);
+  Collect(c);
+  for (const auto& x : dataset::Reader(path_).ReadAll()) {
+    EXPECT_LT(x.slope_deg, 0.f);
+    EXPECT_GE(x.slope_deg, -16.f);
+  }
+  std::filesystem::remove(path_);
+  c.set_downhill_fraction(0);
+  Collect(c);
+  for (const auto& x : dataset::Reader(path_).ReadAll()) EXPECT_GT(x.slope_deg, 0.f);
+  c.set_downhill_fraction(1.5);
+  EXPECT_THROW(
+      try { Collect(c); } catch (const ConfigError& e) {
+        EXPECT_THAT(e.what(), ::testing::HasSubstr("--downhill_fraction"));
+        throw;
+      },
+      ConfigError);
 }
 
 TEST_F(CollectorTest, RefusesUnknownRobotsAndGaits) {
