@@ -419,25 +419,18 @@ std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input
   for (float v : input.gait) obs_.add_gait(v);
   obs_.SerializeToString(&payload_);
   wire::SealDatagram(wire::DatagramKind::kObservation, live.id, live.key, payload_, &out_);
-  const auto fault = observer_ ? observer_->BeforeSend(live.id, sequence_, MonotonicSeconds())
-                               : ExchangeObserver::Fault::kNone;
-  if (fault == ExchangeObserver::Fault::kNone &&
-      !udp_.SendTo(live.udp, std::span<const uint8_t>(
-                                 reinterpret_cast<const uint8_t*>(out_.data()), out_.size()))) {
+  if (!transport_->SendTo(live.udp, std::span<const uint8_t>(
+                                       reinterpret_cast<const uint8_t*>(out_.data()), out_.size()))) {
     count(&SessionCounters::late);
     return std::nullopt;
   }
   count(&SessionCounters::sent);
   if (unanswered_since_s_.load() == 0) unanswered_since_s_ = MonotonicSeconds();
-  if (fault == ExchangeObserver::Fault::kDropFailFast) {
-    count(&SessionCounters::late);
-    return std::nullopt;
-  }
   uint8_t buf[wire::kMaxDatagram + 1];
   while (true) {
     const double left = deadline_s - MonotonicSeconds();
     if (left <= 0) break;
-    const long n = udp_.Receive(buf, left, nullptr);
+    const long n = transport_->Receive(buf, left, nullptr);
     if (n <= 0) continue;
     const auto d = std::span<const uint8_t>(buf, std::min<size_t>(n, sizeof buf));
     wire::DatagramHeader h;
@@ -448,16 +441,6 @@ std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input
         !action_.ParseFromArray(pl.data(), static_cast<int>(pl.size()))) {
       count(&SessionCounters::garbage);
       continue;
-    }
-    if (observer_) {
-      double delay = 0;
-      const double now = MonotonicSeconds();
-      if (!observer_->OnAnswer(live.id, action_.sequence(), action_.status(), now, &delay))
-        continue;  // lost on the way back
-      if (delay > 0 && action_.sequence() == sequence_) {
-        if (now + delay > deadline_s) continue;  // it arrives after the deadline: late
-        std::this_thread::sleep_for(std::chrono::duration<double>(delay));
-      }
     }
     if (action_.sequence() != sequence_) {
       // An answer to an older tick arriving after its deadline (that tick was counted late),

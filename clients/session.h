@@ -7,7 +7,8 @@
 // fails over to the next server when the current one refuses, closes, or stops answering for
 // SessionConfig.failover_after_s of observations; each new session starts its sequence numbers afresh. The
 // data plane (one UDP datagram each way per tick, HMAC as the server does) is driven by the
-// caller's control loop through Exchange().
+// caller's control loop through Exchange(), over the session's UDP socket or the
+// DatagramTransport given to SetTransport().
 //
 // Thread-safety: Start/Stop by the owner; Exchange from one control thread; counters() and
 // connected() from any thread. Exchange never throws and never blocks past its deadline.
@@ -42,26 +43,6 @@ struct SessionCounters {
   uint64_t stale = 0;          // authentic answers to an older tick (already counted late)
 };
 
-// A hook on the data plane for fault injection and measurement (sim/farm/). Every method is
-// called on the Exchange thread, inside Exchange(); implementations must not block.
-class ExchangeObserver {
- public:
-  enum class Fault {
-    kNone,          // send the observation
-    kDrop,          // lose it on the way out; Exchange still waits out its deadline
-    kDropFailFast,  // lose it and return at once (lockstep simulation: nobody waits for it)
-  };
-  virtual ~ExchangeObserver() = default;
-  // Before observation `sequence` of session `session_id` is sent, at monotonic `now_s`.
-  virtual Fault BeforeSend(uint64_t session_id, uint64_t sequence, double now_s) = 0;
-  // For each authenticated answer of the current session (to this tick's observation or to an
-  // older one), at monotonic `now_s`. Return false to lose it (as on the network). `*delay_s`
-  // (0 on entry) delays when the answer is seen: one seen after the deadline is late.
-  // `status` is the proto::ActionStatus value.
-  virtual bool OnAnswer(uint64_t session_id, uint64_t sequence, int status, double now_s,
-                        double* delay_s) = 0;
-};
-
 class ClientSession {
  public:
   // `robot` supplies the profile and name for the Hello. Throws ConfigError on a bad config
@@ -78,9 +59,12 @@ class ClientSession {
   // (clients/safety.h) is the one place that judges them.
   std::optional<obs::Action> Exchange(const obs::PolicyInput& input, double deadline_s);
 
-  // Installs (or with null removes) the data-plane hook; borrowed, must outlive the session's
-  // use. Call before Start(), or from the Exchange thread.
-  void SetObserver(ExchangeObserver* observer) { observer_ = observer; }
+  // The data plane's datagrams go through `transport` instead of the session's own socket
+  // (null: the socket again); borrowed, must outlive the session's use. A wrapper reaches the
+  // socket through socket() (sim/farm/farm_link.h injects its faults so). Call before
+  // Start(), or from the Exchange thread.
+  void SetTransport(DatagramTransport* transport) { transport_ = transport ? transport : &udp_; }
+  DatagramTransport& socket() { return udp_; }
   // Sequence number of the last observation Exchange() built (0 before the first).
   uint64_t last_sequence() const { return sequence_; }
 
@@ -115,7 +99,7 @@ class ClientSession {
   SessionCounters counters_;   // guarded by mu_
   // Data plane state, owned by the Exchange thread.
   UdpSocket udp_;
-  ExchangeObserver* observer_ = nullptr;
+  DatagramTransport* transport_ = &udp_;
   uint64_t seen_generation_ = 0;
   uint64_t sequence_ = 0;
   std::string out_, payload_;

@@ -1,7 +1,10 @@
 // A small IPv4 UDP socket on POSIX calls, with receive timeouts, used by the robot links, the
-// client session and the simulated robots. Never throws from Send/Receive (errors are return
-// values); Open throws std::runtime_error naming the address. Not thread-safe: one owner
-// thread per socket (a socket may be sent from one thread while another receives).
+// client session and the simulated robots, and the datagram interface the client session's
+// data plane sends and receives through (DatagramTransport: the session's own UdpSocket, or
+// a wrapper around it such as the farm's fault injection, sim/farm/farm_link.h).
+// Never throws from Send/Receive (errors are return values); Open throws std::runtime_error
+// naming the address. Not thread-safe: one owner thread per socket (a socket may be sent from
+// one thread while another receives).
 #pragma once
 
 #include <netinet/in.h>
@@ -17,10 +20,22 @@ namespace morphd::clients {
 sockaddr_in ResolveIpv4(const std::string& host, uint16_t port);
 std::string FormatAddress(const sockaddr_in& a);  // "127.0.0.1:8007"
 
-class UdpSocket {
+// Sending and receiving datagrams, as ClientSession's data plane does.
+class DatagramTransport {
+ public:
+  virtual ~DatagramTransport() = default;
+  // Returns false on a send error.
+  virtual bool SendTo(const sockaddr_in& to, std::span<const uint8_t> bytes) = 0;
+  // Waits up to timeout_s (0 = poll) for one datagram; returns its size, 0 on timeout,
+  // -1 on error. `from` may be null. A datagram longer than `buf` is reported with its full
+  // length (the caller drops it).
+  virtual long Receive(std::span<uint8_t> buf, double timeout_s, sockaddr_in* from) = 0;
+};
+
+class UdpSocket final : public DatagramTransport {
  public:
   UdpSocket() = default;
-  ~UdpSocket();
+  ~UdpSocket() override;
   UdpSocket(const UdpSocket&) = delete;
   UdpSocket& operator=(const UdpSocket&) = delete;
 
@@ -30,11 +45,8 @@ class UdpSocket {
   bool is_open() const { return fd_ >= 0; }
   uint16_t local_port() const;
 
-  // Returns false on a send error.
-  bool SendTo(const sockaddr_in& to, std::span<const uint8_t> bytes);
-  // Waits up to timeout_s (0 = poll) for one datagram; returns its size, 0 on timeout,
-  // -1 on error. `from` may be null.
-  long Receive(std::span<uint8_t> buf, double timeout_s, sockaddr_in* from);
+  bool SendTo(const sockaddr_in& to, std::span<const uint8_t> bytes) override;
+  long Receive(std::span<uint8_t> buf, double timeout_s, sockaddr_in* from) override;
 
  private:
   int fd_ = -1;

@@ -27,6 +27,7 @@
 #include "server/cli.h"
 #include "server/scheduler.h"
 #include "server/server.h"
+#include "sim/farm/farm_link.h"
 #include "sim/farm/farm_world.h"
 
 namespace morphd::farm {
@@ -38,75 +39,6 @@ void SleepUntil(double t) {
   const double left = t - MonotonicSeconds();
   if (left > 0) std::this_thread::sleep_for(std::chrono::duration<double>(left));
 }
-
-// Seeded faults and the per-observation bookkeeping, on the daemon thread (ExchangeObserver).
-class Exchanges : public clients::ExchangeObserver {
- public:
-  Exchanges(const proto::FarmFaults& f, bool lockstep, uint64_t seed)
-      : faults_(f), lockstep_(lockstep), rng_(seed) {
-    // One exchange is lost with probability `loss`: in real time split over both directions.
-    p_dir_ = lockstep ? f.loss() : 1.0 - std::sqrt(1.0 - f.loss());
-  }
-  // Before each daemon tick: the tick's intended time, and forget the last send.
-  void BeginTick(double t) {
-    tick_time_ = t;
-    sent_this_tick_ = false;
-  }
-
-  Fault BeforeSend(uint64_t session, uint64_t seq, double) override {
-    last_key_ = {session, seq};
-    sent_this_tick_ = true;
-    Entry& e = pending_[last_key_];
-    e = Entry{};
-    e.intended_s = tick_time_;
-    if (p_dir_ > 0 && U() < p_dir_) {
-      e.dropped = true;
-      ++dropped_out_;
-      return lockstep_ ? Fault::kDropFailFast : Fault::kDrop;
-    }
-    return Fault::kNone;
-  }
-  bool OnAnswer(uint64_t session, uint64_t seq, int status, double now, double* delay) override {
-    auto it = pending_.find({session, seq});
-    if (it == pending_.end() || it->second.answered) return true;  // not ours to judge
-    if (!lockstep_ && p_dir_ > 0 && U() < p_dir_) {
-      ++dropped_back_;
-      return false;
-    }
-    double d = 0;
-    if (faults_.delay_ms() > 0 || faults_.jitter_ms() > 0)
-      d = 1e-3 * (faults_.delay_ms() + faults_.jitter_ms() * U());
-    *delay = d;
-    it->second.answered = true;
-    it->second.answer_s = now + d;
-    it->second.status = status;
-    if (it->second.resolved_lost_pending) late_answers_.push_back(it->first);
-    return true;
-  }
-
-  struct Entry {
-    double intended_s = 0;
-    bool dropped = false;
-    bool answered = false;
-    bool resolved_lost_pending = false;  // the tick ended without it: a late answer resolves it
-    double answer_s = 0;
-    int status = 0;
-  };
-  using Key = std::pair<uint64_t, uint64_t>;
-  std::map<Key, Entry> pending_;
-  std::vector<Key> late_answers_;  // answers to earlier ticks that came since the last look
-  bool sent_this_tick_ = false;    // BeforeSend was called in this tick
-  Key last_key_{0, 0};             // and for this observation
-  uint64_t dropped_out_ = 0, dropped_back_ = 0;
-
- private:
-  double U() { return std::uniform_real_distribution<double>(0.0, 1.0)(rng_); }
-  proto::FarmFaults faults_;
-  bool lockstep_;
-  std::mt19937_64 rng_;
-  double p_dir_ = 0;
-  double tick_time_ = 0;
-};
 
 struct Segment {
   double start_s;
@@ -124,7 +56,7 @@ struct FarmRobot {
   std::vector<Segment> commands;
   std::unique_ptr<FarmWorld> world;  // also the daemon's backend
   std::unique_ptr<clients::ClientSession> session;
-  std::unique_ptr<Exchanges> exchanges;
+  std::unique_ptr<FaultyLink> link;  // the session's socket with the faults (farm_link.h)
   std::unique_ptr<clients::RobotDaemon> daemon;
   double phase_s = 0;          // realtime: offset of the daemon's ticks
   LatencyHistogram world_lag, tick_lag;  // us
@@ -220,7 +152,7 @@ void UpdateCommand(FarmRobot& r, double t) {
 void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, double deadline_s,
              bool lockstep) {
   auto& rep = r.report;
-  auto& ex = *r.exchanges;
+  auto& ex = *r.link;
   const auto sc = r.session->counters();
   ++rep.ticks;
   if (!r.daemon->asked()) {
@@ -233,7 +165,7 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
     ++rep.sent;
     auto it = ex.pending_.find(ex.last_key_);
     if (it == ex.pending_.end()) {
-      // Cannot happen (BeforeSend made it and only Account erases); count it lost if it does.
+      // Cannot happen (SendTo made it and only Account erases); count it lost if it does.
       ++rep.lost;
       rep.rtt.RecordMissing();
     } else {
@@ -289,7 +221,7 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
 void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double intended,
                 double deadline_s, bool lockstep) {
   const auto sc = r.session->counters();
-  r.exchanges->BeginTick(intended);
+  r.link->BeginTick(intended);
   r.daemon->Tick(wait_until, safety_now);
   Account(r, sc.answered, sc.sent, deadline_s, lockstep);
   // A resume: blending back to the policy after a crouch (not the blend-in after standing up).
@@ -311,7 +243,9 @@ void RunLockstep(FarmRobot& r, const proto::FarmConfig& c, double t0, const std:
     const double now = MonotonicSeconds();
     UpdateCommand(r, t_sim);
     LogTick(r, period);
-    DaemonTick(r, now + c.lockstep_wait_s(), t_sim, now, deadline, true);
+    // An observation the faults will lose is not waited for: nobody answers it.
+    const double wait_until = r.link->WillDropNextSend() ? now : now + c.lockstep_wait_s();
+    DaemonTick(r, wait_until, t_sim, now, deadline, true);
     for (int i = 0; i < inner; ++i) r.world->Step();
   }
 }
@@ -565,8 +499,9 @@ std::vector<std::unique_ptr<FarmRobot>> MakeRobots(const proto::FarmConfig& c, c
       if (pki) *dc.mutable_session()->mutable_tls() = pki->robots.at(index);
       r->daemon_config = dc;
       r->session = std::make_unique<clients::ClientSession>(dc.session(), desc);
-      r->exchanges = std::make_unique<Exchanges>(c.faults(), lockstep, c.seed() * 104729ull + index);
-      r->session->SetObserver(r->exchanges.get());
+      r->link = std::make_unique<FaultyLink>(&r->session->socket(), c.faults(), lockstep,
+                                             c.seed() * 104729ull + index);
+      r->session->SetTransport(r->link.get());
       r->daemon = std::make_unique<clients::RobotDaemon>(dc, desc, r->world.get(), r->session.get());
       r->phase_s = lockstep ? 0 : std::uniform_real_distribution<double>(0, period)(phase_rng);
       robots.push_back(std::move(r));
@@ -636,7 +571,7 @@ std::string RunClocks(const std::vector<std::unique_ptr<FarmRobot>>& robots,
 // session's and the watchdog's counters, the walking metrics and the real-time health.
 void FinishRobot(FarmRobot* r, const proto::FarmConfig& c, bool lockstep) {
   FarmRobotReport& rep = r->report;
-  for (auto& kv : r->exchanges->pending_) {
+  for (auto& kv : r->link->pending_) {
     if (kv.second.answered) {  // came after its tick was over: late
       ++rep.late;
       rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, kv.second.answer_s - kv.second.intended_s) * 1e6));
@@ -645,9 +580,9 @@ void FinishRobot(FarmRobot* r, const proto::FarmConfig& c, bool lockstep) {
       rep.rtt.RecordMissing();
     }
   }
-  r->exchanges->pending_.clear();
-  rep.fault_dropped_out = r->exchanges->dropped_out_;
-  rep.fault_dropped_back = r->exchanges->dropped_back_;
+  r->link->pending_.clear();
+  rep.fault_dropped_out = r->link->dropped_out_;
+  rep.fault_dropped_back = r->link->dropped_back_;
   const auto sc = r->session->counters();
   rep.session_answered = sc.answered;
   rep.session_sent = sc.sent;
