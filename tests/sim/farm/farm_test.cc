@@ -38,6 +38,10 @@ proto::FarmConfig SmallFarm(const std::string& robots, double seconds, const std
   // A protocol test, not a timing one: a loaded CI machine must not turn answers late.
   c.mutable_server()->mutable_scheduler()->set_deadline_ms(250);
   c.mutable_daemon()->mutable_session()->set_answer_deadline_s(0.25);
+  // Lockstep: the session's silence watch runs on the wall clock, and a lost observation
+  // followed by a slow answer on a loaded machine is 0.3 s (the default) of wall silence,
+  // which would fail the session over mid-run; simulated time is what these tests are about.
+  if (clock == "lockstep") c.mutable_daemon()->mutable_session()->set_failover_after_s(10);
   auto* s = c.mutable_daemon()->mutable_safety();
   s->set_stand_up_s(0.5);
   // An untrained policy's actions are clamped to the joint limits instead of rejected, and its
