@@ -90,4 +90,13 @@ Intake TakeDatagram(std::span<const uint8_t> d, const SessionTable& sessions,
   return ok;
 }
 
+proto::Action ErrorAnswer(const Request& req, proto::ActionStatus status, const std::string& detail) {
+  proto::Action a;
+  a.set_sequence(req.sequence);
+  a.set_status(status);
+  a.set_client_send_time_us(req.client_send_time_us);
+  if (!detail.empty()) a.set_detail(detail);
+  return a;
+}
+
 }  // namespace morphd::server

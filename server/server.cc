@@ -407,11 +407,7 @@ void Server::OnDatagram(size_t n) {
       core_.metrics.CountDrop(in.drop);
       break;
     case Intake::Kind::kInvalid: {
-      proto::Action a;
-      a.set_sequence(rx_req_.sequence);
-      a.set_status(proto::ACTION_INVALID_OBSERVATION);
-      a.set_client_send_time_us(rx_req_.client_send_time_us);
-      a.set_detail(in.detail);
+      const proto::Action a = ErrorAnswer(rx_req_, proto::ACTION_INVALID_OBSERVATION, in.detail);
       core_.metrics.CountReply(a.status());
       SendAction(*rx_req_.session, rx_from_, a);
       break;
@@ -419,21 +415,14 @@ void Server::OnDatagram(size_t n) {
     case Intake::Kind::kRequest: {
       rx_req_.reply_to = rx_from_;
       if (core_.draining.load()) {
-        proto::Action a;
-        a.set_sequence(rx_req_.sequence);
-        a.set_status(proto::ACTION_SHUTTING_DOWN);
-        a.set_client_send_time_us(rx_req_.client_send_time_us);
+        const proto::Action a = ErrorAnswer(rx_req_, proto::ACTION_SHUTTING_DOWN, "");
         core_.metrics.CountReply(a.status());
         SendAction(*rx_req_.session, rx_from_, a);
         break;
       }
       core_.metrics.requests.fetch_add(1, std::memory_order_relaxed);
       if (!core_.scheduler->Submit(rx_req_)) {
-        proto::Action a;
-        a.set_sequence(rx_req_.sequence);
-        a.set_status(proto::ACTION_SHED);
-        a.set_client_send_time_us(rx_req_.client_send_time_us);
-        a.set_detail("overloaded: request queue full");
+        const proto::Action a = ErrorAnswer(rx_req_, proto::ACTION_SHED, "overloaded: request queue full");
         rx_req_.session->shed.fetch_add(1, std::memory_order_relaxed);
         rx_req_.session->queue_full.fetch_add(1, std::memory_order_relaxed);
         core_.metrics.CountReply(a.status());

@@ -1,8 +1,9 @@
-# Server tests: wire codec units and end-to-end tests on 127.0.0.1 with real sockets.
-morphd_test(server_wire_test
-  SOURCES wire_test.cc
-  DEPS morphd::proto GTest::gtest_main)
-target_compile_definitions(server_wire_test PRIVATE MORPHD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# Server tests: the parts one by one (the data plane's intake and answers, one control
+# connection on a socket made here), then end-to-end tests on 127.0.0.1 with real sockets.
+# The wire codec's own tests are in tests/proto (wire_test.cc).
+morphd_test(server_parts_test
+  SOURCES data_plane_test.cc control_test.cc test_client.cc
+  DEPS morphd::server GTest::gtest_main)
 morphd_test(server_test
   SOURCES server_test.cc server_hardening_test.cc server_tls_test.cc test_client.cc
   DEPS morphd::server GTest::gtest_main)
