@@ -7,7 +7,7 @@ morphd_library(farm_world
   DEPS morphd::robot_client morphd::sim_world morphd::eval_metrics morphd::proto Eigen3::Eigen
 )
 morphd_library(farm
-  SOURCES farm.cc farm_link.cc farm_report.cc farm_cli.cc
+  SOURCES farm.cc farm_config.cc farm_server.cc farm_link.cc farm_report.cc farm_cli.cc
   DEPS morphd::farm_world morphd::loadgen morphd::robot_client morphd::server
        morphd::models morphd::eval_metrics morphd::proto Eigen3::Eigen Threads::Threads
 )

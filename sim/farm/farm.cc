@@ -1,3 +1,6 @@
+// The farm's run: the robots (world, daemon, session, faulty link), their clocks, the
+// accounting of every exchange, and the report. The config is read in farm_config.cc, the
+// server side is farm_server.cc, the faults farm_link.cc, the output farm_report.cc.
 #include "sim/farm/farm.h"
 
 #include <spdlog/spdlog.h>
@@ -10,23 +13,16 @@
 #include <memory>
 #include <mutex>
 #include <random>
-#include <filesystem>
-#include <sstream>
 #include <thread>
 
 #include "clients/backend.h"
 #include "clients/robot_daemon.h"
 #include "clients/session.h"
-#include "clients/udp_socket.h"
-#include "proto/cli.h"
 #include "proto/gait.h"
 #include "proto/logging.h"
 #include "proto/robot.h"
 #include "proto/textproto.h"
-#include "proto/tls.h"
-#include "server/cli.h"
-#include "server/scheduler.h"
-#include "server/server.h"
+#include "sim/farm/farm_internal.h"
 #include "sim/farm/farm_link.h"
 #include "sim/farm/farm_world.h"
 
@@ -39,14 +35,6 @@ void SleepUntil(double t) {
   const double left = t - MonotonicSeconds();
   if (left > 0) std::this_thread::sleep_for(std::chrono::duration<double>(left));
 }
-
-struct Segment {
-  double start_s;
-  double vx, vy, wz;
-  std::string gait;
-  Gait g;
-  double frequency;
-};
 
 // One simulated robot with its daemon and session.
 struct FarmRobot {
@@ -67,53 +55,6 @@ struct FarmRobot {
   size_t segment = 0;
   bool command_set = false;  // the daemon has been told segment 0's command
 };
-
-proto::FarmConfig Normalised(const proto::FarmConfig& in) {
-  proto::FarmConfig c = in;
-  if (c.group_size() == 0) {
-    for (const auto& item : cli::SplitList(c.robots())) {
-      const auto eq = item.find('=');
-      auto* g = c.add_group();
-      g->set_robot(item.substr(0, eq));
-      if (eq != std::string::npos) {
-        try {
-          size_t used = 0;
-          const int n = std::stoi(item.substr(eq + 1), &used);
-          if (used != item.size() - eq - 1) throw std::invalid_argument("trailing");
-          g->set_count(n);
-        } catch (const std::exception&) {
-          throw ConfigError("robots: '" + item + "' is not name=count");
-        }
-      }
-    }
-  }
-  if (c.command_size() == 0) c.add_command();
-  return c;
-}
-
-std::vector<Segment> Segments(const google::protobuf::RepeatedPtrField<proto::FarmCommand>& cs,
-                              const std::string& where) {
-  std::vector<Segment> out;
-  double last = -1;
-  for (const auto& c : cs) {
-    const auto g = GaitFromName(c.gait());
-    if (!g) throw ConfigError(where + ".gait must be trot, pronk, bound or pace, got '" + c.gait() + "'");
-    if (!(c.start_s() >= 0) || c.start_s() < last)
-      throw ConfigError(where + ".start_s must be >= 0 and ascending");
-    if (!std::isfinite(c.vx()) || !std::isfinite(c.vy()) || !std::isfinite(c.wz()))
-      throw ConfigError(where + ": vx, vy and wz must be finite");
-    if (!(c.gait_frequency_hz() > 0)) throw ConfigError(where + ".gait_frequency_hz must be > 0");
-    last = c.start_s();
-    out.push_back({c.start_s(), c.vx(), c.vy(), c.wz(), c.gait(), *g, c.gait_frequency_hz()});
-  }
-  if (out.empty() || out.front().start_s > 0) {
-    Segment s{0, 0, 0, 0, "trot", Gait::kTrot, 3.0};
-    out.insert(out.begin(), s);
-  }
-  return out;
-}
-
-double ControlPeriod(const proto::FarmConfig& c) { return 1.0 / c.daemon().control_hz(); }
 
 // The 50 Hz log entry of this tick (the state the daemon reads now).
 void LogTick(FarmRobot& r, double dt) {
@@ -276,194 +217,6 @@ void RunRealtimeDaemon(FarmRobot& r, const proto::FarmConfig& c, double t0, cons
     // A tick that starts late still has its deadline from the intended time (it is late).
     DaemonTick(r, std::max(tick + deadline, start), -1, tick, deadline, false);
   }
-}
-
-// The in-process server and its restart.
-class InProcessServer {
- public:
-  InProcessServer(const proto::ServeConfig& config) : config_(config) {
-    std::string path;
-    policy_ = server::LoadServePolicy(config_, &path);
-    trained_ = !path.empty();
-    const auto o = server::ResolveSampleOptions(config_.scheduler(), *policy_);
-    sampler_ = models::SamplerName(o.kind) + std::to_string(o.steps);
-    server_ = std::make_unique<server::Server>(config_, policy_);
-    server_->Start();
-    // Restarts come back on the same ports, so robots reconnect to the address they know.
-    config_.set_tcp_port(server_->tcp_port());
-    config_.set_udp_port(server_->udp_port());
-  }
-  ~InProcessServer() { Stop(); }
-  void Stop() {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (server_) server_->Shutdown();
-    server_.reset();
-  }
-  // Starts it again; retries the bind for up to 2 s (the old sockets may linger).
-  void Restart() {
-    std::string last;
-    for (int i = 0; i < 40; ++i) {
-      try {
-        auto s = std::make_unique<server::Server>(config_, policy_);
-        s->Start();
-        std::lock_guard<std::mutex> lock(mu_);
-        server_ = std::move(s);
-        return;
-      } catch (const std::exception& e) {
-        last = e.what();
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      }
-    }
-    throw std::runtime_error("the in-process server did not come back: " + last);
-  }
-  uint16_t tcp_port() const { return static_cast<uint16_t>(config_.tcp_port()); }
-  std::string identity() const { return policy_->identity(); }
-  bool trained() const { return trained_; }
-  const std::string& sampler() const { return sampler_; }
-
- private:
-  proto::ServeConfig config_;
-  std::shared_ptr<const models::Policy> policy_;
-  std::unique_ptr<server::Server> server_;
-  std::mutex mu_;
-  bool trained_ = false;
-  std::string sampler_;
-};
-
-
-}  // namespace
-
-void ValidateFarmConfig(const proto::FarmConfig& in) {
-  const proto::FarmConfig c = Normalised(in);
-  if (c.clock() != "realtime" && c.clock() != "lockstep")
-    throw ConfigError("clock must be realtime or lockstep, got '" + c.clock() + "'");
-  if (!(c.duration_s() > 0 && c.duration_s() <= 24 * 3600)) throw ConfigError("duration_s must be in (0, 86400]");
-  const double hz = c.daemon().control_hz();
-  if (!(hz > 0 && hz <= 1000)) throw ConfigError("daemon.control_hz must be in (0, 1000]");
-  const double period = 1.0 / hz;
-  const double ws = c.world_step_s();
-  const double n = ws / 0.0005, m = period / ws;
-  if (!(ws >= 0.0005 && ws <= period) || std::abs(n - std::round(n)) > 1e-6 ||
-      std::abs(m - std::round(m)) > 1e-6)
-    throw ConfigError("world_step_s must be a multiple of 0.0005 s that divides the control period");
-  if (!(c.lockstep_wait_s() > 0)) throw ConfigError("lockstep_wait_s must be > 0");
-  if (!(c.lockstep_max_speed() >= 0)) throw ConfigError("lockstep_max_speed must be >= 0");
-  if (!(c.daemon().session().answer_deadline_s() > 0))
-    throw ConfigError("daemon.session.answer_deadline_s must be > 0");
-  const auto& f = c.faults();
-  if (!(f.loss() >= 0 && f.loss() < 1)) throw ConfigError("faults.loss must be in [0, 1)");
-  if (!(f.delay_ms() >= 0) || !(f.jitter_ms() >= 0))
-    throw ConfigError("faults.delay_ms and faults.jitter_ms must be >= 0");
-  if (f.restart_at_s() >= 0 && !c.serve())
-    throw ConfigError("faults.restart_at_s needs serve = true (the farm restarts its own server)");
-  if (!(f.restart_down_s() >= 0)) throw ConfigError("faults.restart_down_s must be >= 0");
-  if (!c.serve() && (c.tcp_port() == 0 || c.tcp_port() > 65535) &&
-      c.daemon().session().server_size() == 0)
-    throw ConfigError("tcp_port must be in [1, 65535]");
-  int total = 0;
-  for (int i = 0; i < c.group_size(); ++i) {
-    const auto& g = c.group(i);
-    const std::string where = "group[" + std::to_string(i) + "]";
-    bool known = false;
-    for (const auto& name : FarmRobotNames()) known = known || name == g.robot();
-    if (!known) throw ConfigError(where + ".robot must be go1, stoch4 or stoch5, got '" + g.robot() + "'");
-    if (g.count() < 0) throw ConfigError(where + ".count must be >= 0");
-    if (!(std::abs(g.slope_deg()) < 45)) throw ConfigError(where + ".slope_deg must be in (-45, 45)");
-    Segments(g.command_size() ? g.command() : c.command(), where + ".command");
-    total += g.count();
-  }
-  if (total < 1 || total > 512) throw ConfigError("the farm needs 1 to 512 robots, got " + std::to_string(total));
-}
-
-// --tls: a CA, the server's and every robot's certificate and the allow list, made for this run
-// in a temporary directory (removed by the destructor).
-struct FarmPki {
-  std::string dir;
-  proto::TlsConfig server;
-  std::vector<proto::TlsConfig> robots;  // in the order the robots are made
-  std::string allow_list;
-
-  explicit FarmPki(const proto::FarmConfig& c) {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "morphd-farm-pki-XXXXXX").string();
-    if (!::mkdtemp(tmpl.data())) throw std::runtime_error("farm --tls: cannot make a temporary directory");
-    dir = tmpl;
-    const auto ca = tls::MakeCa("morphd farm CA", 1);
-    const auto write = [&](const std::string& name, const std::string& s, bool secret) {
-      tls::WriteFile(dir + "/" + name, s, secret);
-      return dir + "/" + name;
-    };
-    const std::string ca_file = write("ca.pem", ca.cert_pem, false);
-    auto config = [&](const std::string& name, const tls::KeyPair& k) {
-      proto::TlsConfig t;
-      t.set_ca_file(ca_file);
-      t.set_cert_file(write(name + ".pem", k.cert_pem, false));
-      t.set_key_file(write(name + ".key", k.key_pem, true));
-      return t;
-    };
-    server = config("server", tls::Issue(ca, {"farm-server", tls::Role::kServer, {"127.0.0.1"}, 1}));
-    proto::AllowList allow;
-    std::map<std::string, int> per_kind;
-    for (const auto& g : c.group()) {
-      const proto::RobotDescription desc = LoadFarmRobot(g.robot());
-      for (int i = 0; i < g.count(); ++i) {
-        const std::string id = "farm-" + g.robot() + "-" + std::to_string(per_kind[g.robot()]++);
-        robots.push_back(config(id, tls::Issue(ca, {id, tls::Role::kRobot, {}, 1})));
-        auto* r = allow.add_robot();
-        r->set_identity(id);
-        r->set_robot(desc.name());
-        *r->mutable_profile() = desc.profile();
-      }
-    }
-    allow_list = write("allow.txtpb", ToTextProto(allow), false);
-  }
-  ~FarmPki() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-  }
-};
-
-namespace {
-
-// The in-process server (serve = true, with the run's certificates under --tls) or the external
-// address the robots use; fills the report's server, model and sampler.
-std::unique_ptr<InProcessServer> StartServer(const proto::FarmConfig& c, const FarmPki* pki,
-                                             FarmReport* report, std::string* host_out,
-                                             uint32_t* port_out) {
-  std::unique_ptr<InProcessServer> srv;
-  std::string host = c.host();
-  uint32_t port = c.tcp_port();
-  if (c.serve()) {
-    proto::ServeConfig sc = c.server();
-    if (!sc.has_bind_address()) sc.set_bind_address("127.0.0.1");
-    if (!sc.has_tcp_port()) sc.set_tcp_port(0);
-    if (!sc.has_udp_port()) sc.set_udp_port(0);
-    if (!sc.has_metrics_port()) sc.set_metrics_port(-1);
-    if (!sc.has_max_sessions()) sc.set_max_sessions(1024);
-    sc.set_credential(c.daemon().session().credential());
-    if (pki) {
-      *sc.mutable_tls() = pki->server;
-      sc.set_allow_list(pki->allow_list);
-    }
-    srv = std::make_unique<InProcessServer>(sc);
-    host = "127.0.0.1";
-    port = srv->tcp_port();
-    report->server = "in-process 127.0.0.1:" + std::to_string(port);
-    report->model = srv->identity();
-    report->trained_model = srv->trained();
-    report->sampler = srv->sampler();
-    if (!srv->trained())
-      log::Get("farm")->info(
-          "the in-process server runs an UNTRAINED random policy (no model file found): "
-          "latency and counters are real, walking metrics are not a policy's");
-  } else {
-    report->server = c.daemon().session().server_size()
-                        ? c.daemon().session().server(0).host() + ":" +
-                              std::to_string(c.daemon().session().server(0).tcp_port())
-                        : host + ":" + std::to_string(port);
-  }
-  *host_out = host;
-  *port_out = port;
-  return srv;
 }
 
 // The robots of every group, each with its world, daemon, session and fault injection.
