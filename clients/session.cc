@@ -80,6 +80,20 @@ bool SendAll(int fd, const std::string& bytes, double timeout_s) {
   return true;
 }
 
+bool IsLoopbackHost(const std::string& host) {
+  if (host == "localhost") return true;
+  in_addr a{};
+  if (::inet_pton(AF_INET, host.c_str(), &a) == 1) return (ntohl(a.s_addr) >> 24) == 127;
+  return host == "::1";
+}
+
+bool Retryable(proto::RefusalCode c) {
+  return c == proto::REFUSAL_SERVER_FULL || c == proto::REFUSAL_SHUTTING_DOWN ||
+         c == proto::REFUSAL_TIMEOUT;
+}
+
+}  // namespace
+
 // The control connection: plaintext on the socket, or TLS over it.
 struct ControlStream {
   int fd = -1;
@@ -109,21 +123,13 @@ struct ControlStream {
   }
   // Why the connection failed, for the log ("" if it simply closed).
   std::string error() const { return tls ? tls->error() : std::string(); }
+  // Ends TLS (if any) and closes the socket.
+  void Close() {
+    if (tls) tls->Shutdown();
+    if (fd >= 0) ::close(fd);
+    fd = -1;
+  }
 };
-
-bool IsLoopbackHost(const std::string& host) {
-  if (host == "localhost") return true;
-  in_addr a{};
-  if (::inet_pton(AF_INET, host.c_str(), &a) == 1) return (ntohl(a.s_addr) >> 24) == 127;
-  return host == "::1";
-}
-
-bool Retryable(proto::RefusalCode c) {
-  return c == proto::REFUSAL_SERVER_FULL || c == proto::REFUSAL_SHUTTING_DOWN ||
-         c == proto::REFUSAL_TIMEOUT;
-}
-
-}  // namespace
 
 ClientSession::ClientSession(const proto::SessionConfig& config,
                              const proto::RobotDescription& robot)
@@ -214,103 +220,15 @@ void ClientSession::ControlLoop() {
 }
 
 bool ClientSession::RunSession(int index) {
-  auto logger = log::Get("session");
   const auto& ep = config_.server(index);
   const std::string where = ep.host() + ":" + std::to_string(ep.tcp_port());
-  sockaddr_in tcp{};
-  try {
-    tcp = ResolveIpv4(ep.host(), static_cast<uint16_t>(ep.tcp_port()));
-  } catch (const std::exception& e) {
-    logger->warn("no session with {}: {}", where, e.what());
-    return false;
-  }
-  std::string err;
-  const int fd = ConnectTcp(tcp, config_.connect_timeout_s(), &err);
-  if (fd < 0) {
-    std::lock_guard<std::mutex> lock(mu_);
-    const uint64_t k = ++counters_.connect_failures;
-    if (k <= 3 || k % 50 == 0) logger->warn("no session with {}: cannot connect (failure #{}): {}", where, k, err);
-    return false;
-  }
   ControlStream cs;
-  cs.fd = fd;
-  auto close_fd = [&cs, fd] {
-    if (cs.tls) cs.tls->Shutdown();
-    ::close(fd);
-  };
-  if (tls_) {
-    // The files are read again for every connection: rotated certificates are used at once.
-    std::string err;
-    try {
-      cs.tls = std::make_unique<tls::ClientChannel>(tls::Context::Client(config_.tls()));
-      if (!cs.tls->Handshake(fd, ep.host(), config_.connect_timeout_s(), &err)) throw ConfigError(err);
-    } catch (const std::exception& e) {
-      std::lock_guard<std::mutex> lock(mu_);
-      const uint64_t k = ++counters_.connect_failures;
-      if (k <= 3 || k % 50 == 0)
-        logger->error("no session with {}: TLS (failure #{}): {}", where, k, e.what());
-      close_fd();
-      return false;
-    }
-  }
-  proto::ControlMessage hello;
-  *hello.mutable_hello() = hello_;
-  if (!cs.Send(hello, config_.connect_timeout_s())) {
-    logger->warn("no session with {}: sending the hello failed", where);
-    close_fd();
-    return false;
-  }
+  sockaddr_in tcp{};
+  if (!Connect(index, where, &cs, &tcp)) return false;
   wire::FrameReader reader;
-  std::string frame;
-  proto::ControlMessage msg;
-  const double hello_end = MonotonicSeconds() + config_.connect_timeout_s();
-  bool got = false;
-  while (!got) {
-    const double left = hello_end - MonotonicSeconds();
-    if (left <= 0 || !cs.Pump(&reader, left)) {
-      const std::string err = cs.error();
-      std::lock_guard<std::mutex> lock(mu_);
-      const uint64_t k = ++counters_.connect_failures;
-      if (err.empty())
-        logger->warn("no session with {}: no reply within {:.2f} s", where, config_.connect_timeout_s());
-      else if (k <= 3 || k % 50 == 0)
-        logger->error("no session with {}: TLS: the server ended the connection before answering, "
-                      "e.g. refusing this robot's certificate (failure #{}): {}",
-                      where, k, err);
-      close_fd();
-      return false;
-    }
-    const auto r = reader.Next(&frame);
-    if (r == wire::FrameReader::Result::kOversized) {
-      logger->warn("no session with {}: oversized frame", where);
-      close_fd();
-      return false;
-    }
-    if (r == wire::FrameReader::Result::kFrame) got = true;
-  }
-  if (!msg.ParseFromString(frame) || (!msg.has_session() && !msg.has_refusal())) {
-    logger->warn("no session with {}: reply to the hello is neither SessionInfo nor Refusal", where);
-    close_fd();
-    return false;
-  }
-  if (msg.has_refusal()) {
-    std::lock_guard<std::mutex> lock(mu_);
-    ++counters_.refusals;
-    const auto& rf = msg.refusal();
-    if (Retryable(rf.code()))
-      logger->warn("no session with {}: refused ({}): {}; retrying later", where,
-                   proto::RefusalCode_Name(rf.code()), rf.message());
-    else
-      logger->error("no session with {}: refused ({}): {}; check this robot's configuration", where,
-                    proto::RefusalCode_Name(rf.code()), rf.message());
-    close_fd();
-    return false;
-  }
-  const proto::SessionInfo si = msg.session();  // a copy: msg is reused for later frames
-  if (si.session_key().size() != wire::kKeySize || si.session_id() == 0 || si.udp_port() == 0 ||
-      si.udp_port() > 65535) {
-    logger->warn("no session with {}: SessionInfo without a valid key, id or UDP port", where);
-    close_fd();
+  proto::SessionInfo si;
+  if (!AskForSession(where, &cs, &reader, &si)) {
+    cs.Close();
     return false;
   }
   {
@@ -324,59 +242,10 @@ bool ClientSession::RunSession(int index) {
   }
   unanswered_since_s_ = 0;
   active_ = true;
-  logger->info("{} session opened with {} (model {}, deadline {} ms, UDP {})",
-               log::SessionTag(si.session_id()), where, si.model_identity(), si.deadline_ms(),
-               si.udp_port());
-  double heartbeat = std::min(config_.heartbeat_s(),
-                              si.heartbeat_interval_ms() > 0 ? si.heartbeat_interval_ms() / 2000.0
-                                                             : config_.heartbeat_s());
-  double next_beat = MonotonicSeconds();
-  std::string why = "stopped";
-  while (running_) {
-    if (MonotonicSeconds() >= next_beat) {
-      proto::ControlMessage hb;
-      hb.mutable_heartbeat()->set_client_time_us(NowUs());
-      if (!cs.Send(hb, 0.1)) {
-        why = "heartbeat send failed";
-        break;
-      }
-      next_beat = MonotonicSeconds() + heartbeat;
-    }
-    if (!cs.Pump(&reader, 0.01)) {
-      why = "server closed the connection";
-      break;
-    }
-    bool end = false;
-    for (;;) {
-      const auto r = reader.Next(&frame);
-      if (r == wire::FrameReader::Result::kNeedMore) break;
-      if (r == wire::FrameReader::Result::kOversized || !msg.ParseFromString(frame)) {
-        why = "malformed frame from server";
-        end = true;
-        break;
-      }
-      if (msg.has_goodbye()) {
-        why = "server said goodbye: " + msg.goodbye().reason();
-        end = true;
-        break;
-      }
-      if (msg.has_notice())
-        logger->info("{} notice {}: {}", log::SessionTag(si.session_id()),
-                     proto::NoticeKind_Name(msg.notice().kind()), msg.notice().message());
-      if (msg.has_notice() && msg.notice().kind() == proto::NOTICE_SHUTTING_DOWN) {
-        why = "server draining: moving to the next server";  // fails over like a goodbye
-        end = true;
-        break;
-      }
-    }
-    if (end) break;
-    const double since = unanswered_since_s_.load();
-    const double silent = since > 0 ? MonotonicSeconds() - since : 0;
-    if (silent > config_.failover_after_s()) {
-      why = fmt::format("no answers for {:.2f} s", silent);
-      break;
-    }
-  }
+  log::Get("session")->info("{} session opened with {} (model {}, deadline {} ms, UDP {})",
+                            log::SessionTag(si.session_id()), where, si.model_identity(),
+                            si.deadline_ms(), si.udp_port());
+  const std::string why = KeepSession(&cs, &reader, si);
   if (!running_) {
     proto::ControlMessage bye;
     bye.mutable_goodbye()->set_reason("robot daemon stopping");
@@ -387,10 +256,141 @@ bool ClientSession::RunSession(int index) {
     std::lock_guard<std::mutex> lock(mu_);
     live_.id = 0;
   }
-  close_fd();
+  cs.Close();
+  auto logger = log::Get("session");
   if (running_) logger->warn("{} session with {} ended: {}", log::SessionTag(si.session_id()), where, why);
   else logger->info("{} session with {} ended: {}", log::SessionTag(si.session_id()), where, why);
   return true;
+}
+
+bool ClientSession::Connect(int index, const std::string& where, ControlStream* cs,
+                            sockaddr_in* tcp) {
+  auto logger = log::Get("session");
+  const auto& ep = config_.server(index);
+  try {
+    *tcp = ResolveIpv4(ep.host(), static_cast<uint16_t>(ep.tcp_port()));
+  } catch (const std::exception& e) {
+    logger->warn("no session with {}: {}", where, e.what());
+    return false;
+  }
+  std::string err;
+  const int fd = ConnectTcp(*tcp, config_.connect_timeout_s(), &err);
+  if (fd < 0) {
+    std::lock_guard<std::mutex> lock(mu_);
+    const uint64_t k = ++counters_.connect_failures;
+    if (k <= 3 || k % 50 == 0) logger->warn("no session with {}: cannot connect (failure #{}): {}", where, k, err);
+    return false;
+  }
+  cs->fd = fd;
+  if (!tls_) return true;
+  // The files are read again for every connection: rotated certificates are used at once.
+  try {
+    cs->tls = std::make_unique<tls::ClientChannel>(tls::Context::Client(config_.tls()));
+    if (!cs->tls->Handshake(fd, ep.host(), config_.connect_timeout_s(), &err)) throw ConfigError(err);
+  } catch (const std::exception& e) {
+    std::lock_guard<std::mutex> lock(mu_);
+    const uint64_t k = ++counters_.connect_failures;
+    if (k <= 3 || k % 50 == 0)
+      logger->error("no session with {}: TLS (failure #{}): {}", where, k, e.what());
+    cs->Close();
+    return false;
+  }
+  return true;
+}
+
+bool ClientSession::AskForSession(const std::string& where, ControlStream* cs,
+                                  wire::FrameReader* reader, proto::SessionInfo* si) {
+  auto logger = log::Get("session");
+  proto::ControlMessage hello;
+  *hello.mutable_hello() = hello_;
+  if (!cs->Send(hello, config_.connect_timeout_s())) {
+    logger->warn("no session with {}: sending the hello failed", where);
+    return false;
+  }
+  std::string frame;
+  const double hello_end = MonotonicSeconds() + config_.connect_timeout_s();
+  bool got = false;
+  while (!got) {
+    const double left = hello_end - MonotonicSeconds();
+    if (left <= 0 || !cs->Pump(reader, left)) {
+      const std::string err = cs->error();
+      std::lock_guard<std::mutex> lock(mu_);
+      const uint64_t k = ++counters_.connect_failures;
+      if (err.empty())
+        logger->warn("no session with {}: no reply within {:.2f} s", where, config_.connect_timeout_s());
+      else if (k <= 3 || k % 50 == 0)
+        logger->error("no session with {}: TLS: the server ended the connection before answering, "
+                      "e.g. refusing this robot's certificate (failure #{}): {}",
+                      where, k, err);
+      return false;
+    }
+    const auto r = reader->Next(&frame);
+    if (r == wire::FrameReader::Result::kOversized) {
+      logger->warn("no session with {}: oversized frame", where);
+      return false;
+    }
+    if (r == wire::FrameReader::Result::kFrame) got = true;
+  }
+  proto::ControlMessage msg;
+  if (!msg.ParseFromString(frame) || (!msg.has_session() && !msg.has_refusal())) {
+    logger->warn("no session with {}: reply to the hello is neither SessionInfo nor Refusal", where);
+    return false;
+  }
+  if (msg.has_refusal()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++counters_.refusals;
+    const auto& rf = msg.refusal();
+    if (Retryable(rf.code()))
+      logger->warn("no session with {}: refused ({}): {}; retrying later", where,
+                   proto::RefusalCode_Name(rf.code()), rf.message());
+    else
+      logger->error("no session with {}: refused ({}): {}; check this robot's configuration", where,
+                    proto::RefusalCode_Name(rf.code()), rf.message());
+    return false;
+  }
+  *si = msg.session();
+  if (si->session_key().size() != wire::kKeySize || si->session_id() == 0 || si->udp_port() == 0 ||
+      si->udp_port() > 65535) {
+    logger->warn("no session with {}: SessionInfo without a valid key, id or UDP port", where);
+    return false;
+  }
+  return true;
+}
+
+std::string ClientSession::KeepSession(ControlStream* cs, wire::FrameReader* reader,
+                                       const proto::SessionInfo& si) {
+  auto logger = log::Get("session");
+  const double heartbeat = std::min(config_.heartbeat_s(),
+                                    si.heartbeat_interval_ms() > 0 ? si.heartbeat_interval_ms() / 2000.0
+                                                                   : config_.heartbeat_s());
+  double next_beat = MonotonicSeconds();
+  std::string frame;
+  proto::ControlMessage msg;
+  while (running_) {
+    if (MonotonicSeconds() >= next_beat) {
+      proto::ControlMessage hb;
+      hb.mutable_heartbeat()->set_client_time_us(NowUs());
+      if (!cs->Send(hb, 0.1)) return "heartbeat send failed";
+      next_beat = MonotonicSeconds() + heartbeat;
+    }
+    if (!cs->Pump(reader, 0.01)) return "server closed the connection";
+    for (;;) {
+      const auto r = reader->Next(&frame);
+      if (r == wire::FrameReader::Result::kNeedMore) break;
+      if (r == wire::FrameReader::Result::kOversized || !msg.ParseFromString(frame))
+        return "malformed frame from server";
+      if (msg.has_goodbye()) return "server said goodbye: " + msg.goodbye().reason();
+      if (msg.has_notice())
+        logger->info("{} notice {}: {}", log::SessionTag(si.session_id()),
+                     proto::NoticeKind_Name(msg.notice().kind()), msg.notice().message());
+      if (msg.has_notice() && msg.notice().kind() == proto::NOTICE_SHUTTING_DOWN)
+        return "server draining: moving to the next server";  // fails over like a goodbye
+    }
+    const double since = unanswered_since_s_.load();
+    const double silent = since > 0 ? MonotonicSeconds() - since : 0;
+    if (silent > config_.failover_after_s()) return fmt::format("no answers for {:.2f} s", silent);
+  }
+  return "stopped";
 }
 
 std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input, double deadline_s) {

@@ -30,6 +30,8 @@
 
 namespace morphd::clients {
 
+struct ControlStream;  // session.cc: the control connection, plaintext or TLS
+
 struct SessionCounters {
   uint64_t sessions = 0;       // sessions opened
   uint64_t failovers = 0;      // switches to another server
@@ -81,8 +83,17 @@ class ClientSession {
     uint64_t generation = 0;
   };
   void ControlLoop();
-  // Runs one session on server `index` until it ends; false if it never opened.
+  // Runs one session on server `index` until it ends; false if it never opened:
+  // Connect, AskForSession, then KeepSession until it ends.
   bool RunSession(int index);
+  // TCP (and the TLS handshake) to server `index`; false (logged, counted) when it fails.
+  bool Connect(int index, const std::string& where, ControlStream* cs, sockaddr_in* tcp);
+  // Hello -> SessionInfo (checked: key, id, UDP port) or Refusal; false (logged) unless a
+  // session opened.
+  bool AskForSession(const std::string& where, ControlStream* cs, wire::FrameReader* reader,
+                     proto::SessionInfo* si);
+  // Heartbeats, the server's frames and the silence watch until the session ends; says why.
+  std::string KeepSession(ControlStream* cs, wire::FrameReader* reader, const proto::SessionInfo& si);
 
   proto::SessionConfig config_;
   bool tls_ = false;  // config_.tls is configured
