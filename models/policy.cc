@@ -320,7 +320,12 @@ void RunChunk(void* ctx, int i) {
 }  // namespace
 
 void StepRows(const Policy& p, Workspace& ws, std::span<const int> rows) {
+  StepRows(p, ws, rows, ws.threads());
+}
+
+void StepRows(const Policy& p, Workspace& ws, std::span<const int> rows, int threads) {
   CheckCompatible(p, ws);
+  threads = std::clamp(threads, 1, ws.threads());
   auto& w = ws.impl();
   int n = 0;
   for (int row : rows) {
@@ -333,7 +338,7 @@ void StepRows(const Policy& p, Workspace& ws, std::span<const int> rows) {
   }
   if (n == 0) return;
   constexpr int kMinRowsPerThread = 16;
-  const int chunks = std::min(ws.threads(), std::max(1, n / kMinRowsPerThread));
+  const int chunks = std::min(threads, std::max(1, n / kMinRowsPerThread));
   if (chunks <= 1) {
     w.Forward(p, 0, n);
     return;

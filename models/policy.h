@@ -121,6 +121,9 @@ void BeginRow(const Policy&, Workspace&, int row, const obs::PolicyInput&, const
 // Advances each listed row by one denoising step in ONE batched forward pass; rows may be at
 // different step indices and belong to different robots. Rows already done are skipped.
 void StepRows(const Policy&, Workspace&, std::span<const int> rows);
+// The same with at most `threads` of the workspace's threads (clamped to 1..ws.threads()): the
+// server's scheduler uses its helpers only at the batch sizes where they measured faster.
+void StepRows(const Policy&, Workspace&, std::span<const int> rows, int threads);
 int RemainingSteps(const Workspace&, int row);   // 0 when the row's action is ready
 // Deadline degradation: replaces the rest of the row's schedule by `steps` DDIM steps
 // (deterministic) from the timestep it is at now down to 0. steps >= 1 (more steps than

@@ -51,7 +51,15 @@ Scheduler::Scheduler(const proto::SchedulerConfig& config,
   if (!(config.safety_factor() >= 1.0 && config.safety_factor() <= 10.0))
     throw ConfigError("scheduler.safety_factor must be in [1, 10], got " +
                       std::to_string(config.safety_factor()));
+  if (!(config.reserve_ms() >= 0 && config.reserve_ms() < config.deadline_ms()))
+    throw ConfigError("scheduler.reserve_ms must be in [0, deadline_ms), got " +
+                      std::to_string(config.reserve_ms()));
   if (!policy) throw ConfigError("scheduler: no policy");
+  rule_.safety = config.safety_factor();
+  rule_.reserve_us = config.reserve_ms() * 1000.0;
+  rule_.min_steps = config.min_steps();
+  rule_.degrade = config.degrade();
+  threads_ = config.threads();
   options_ = ResolveSampleOptions(config_, *policy);
   ring_.resize(config.queue_limit());
   rows_.resize(max_batch_);
@@ -123,13 +131,48 @@ models::SampleOptions Scheduler::options() const {
 }
 
 double Scheduler::PredictIterationUs(int rows) const {
-  rows = std::clamp(rows, 1, max_batch_);
-  return base_us_[rows] * scale_.load(std::memory_order_relaxed);
+  std::lock_guard<std::mutex> lock(published_mu_);
+  if (published_iter_us_.size() < 2) return 0;
+  rows = std::clamp(rows, 1, static_cast<int>(published_iter_us_.size()) - 1);
+  return published_iter_us_[rows];
+}
+
+Scheduler::Decisions Scheduler::decisions() const {
+  Decisions d;
+  d.held = held_.load(std::memory_order_relaxed);
+  d.joined_shortened = joined_shortened_.load(std::memory_order_relaxed);
+  d.rows_shortened = rows_shortened_.load(std::memory_order_relaxed);
+  std::lock_guard<std::mutex> lock(published_mu_);
+  d.stalls = published_stalls_;
+  d.multi_thread_iterations = published_multi_;
+  return d;
+}
+
+int Scheduler::ChooseThreads(int rows) {
+  if (threads_ <= 1 || rows < 32) return 1;
+  const int fast = cost_[1].StepUs(rows) < cost_[0].StepUs(rows) ? 1 : 0;
+  const bool explore = ++explore_[rows] % kExplore == 0;
+  return (explore ? 1 - fast : fast) ? threads_ : 1;
+}
+
+double Scheduler::IterUs(int rows) const {
+  const double one = cost_[0].IterationUs(rows);
+  if (threads_ <= 1 || rows < 32) return one;
+  return std::min(one, cost_[1].IterationUs(rows));
+}
+
+void Scheduler::Publish() {
+  std::lock_guard<std::mutex> lock(published_mu_);
+  published_iter_us_.resize(max_batch_ + 1);
+  for (int b = 1; b <= max_batch_; ++b) published_iter_us_[b] = IterUs(b);
+  published_stalls_ = cost_[0].stalls() + cost_[1].stalls();
+  published_multi_ = multi_thread_iterations_;
 }
 
 void Scheduler::SwapPolicy(std::shared_ptr<const models::Policy> p) {
   // Only with no row in flight: the workspace is tied to its policy.
   options_ = ResolveSampleOptions(config_, *p);
+  full_steps_ = p->is_diffusion() ? options_.steps : 1;
   workspace_.reset();
   workspace_ = std::make_unique<models::Workspace>(*p, max_batch_, config_.threads());
   policy_ = std::move(p);
@@ -152,50 +195,64 @@ void Scheduler::Calibrate() {
   for (int b = 1; b < max_batch_; b *= 2) sizes.push_back(b);
   sizes.push_back(max_batch_);
   std::vector<int> rows;
-  std::vector<double> measured(sizes.size());
+  std::vector<double> measured[2];
+  measured[0].resize(sizes.size());
+  measured[1].resize(sizes.size());
   models::SampleOptions o = options_;
   double begin_best = 1e18;
   for (size_t si = 0; si < sizes.size(); ++si) {
     const int b = sizes[si];
-    rows.clear();
-    for (int r = 0; r < b; ++r) {
-      const auto t0 = Clock::now();
-      o.seed = r;
-      models::BeginRow(*policy_, *workspace_, r, in, o);
-      begin_best = std::min(begin_best, Us(Clock::now() - t0));
-      rows.push_back(r);
+    for (int mode = 0; mode < (threads_ > 1 ? 2 : 1); ++mode) {
+      rows.clear();
+      for (int r = 0; r < b; ++r) {
+        const auto t0 = Clock::now();
+        o.seed = r;
+        models::BeginRow(*policy_, *workspace_, r, in, o);
+        begin_best = std::min(begin_best, Us(Clock::now() - t0));
+        rows.push_back(r);
+      }
+      double best = 1e18;
+      for (int rep = 0; rep < 4; ++rep) {
+        const auto t0 = Clock::now();
+        models::StepRows(*policy_, *workspace_, rows, mode ? threads_ : 1);
+        if (rep > 0) best = std::min(best, Us(Clock::now() - t0));
+      }
+      measured[mode][si] = best;
     }
-    double best = 1e18;
-    for (int rep = 0; rep < 4; ++rep) {
-      const auto t0 = Clock::now();
-      models::StepRows(*policy_, *workspace_, rows);
-      if (rep > 0) best = std::min(best, Us(Clock::now() - t0));
-    }
-    measured[si] = best;
+    if (threads_ <= 1) measured[1][si] = measured[0][si];
   }
-  base_us_.assign(max_batch_ + 1, 0.0);
-  for (int b = 1; b <= max_batch_; ++b) {
-    size_t i = 0;
-    while (i + 1 < sizes.size() && sizes[i + 1] < b) ++i;
-    if (sizes[i] >= b || i + 1 >= sizes.size()) {
-      base_us_[b] = measured[i];
-    } else {
-      const double f = double(b - sizes[i]) / double(sizes[i + 1] - sizes[i]);
-      base_us_[b] = measured[i] + f * (measured[i + 1] - measured[i]);
+  std::vector<double> base_us[2];
+  for (int mode = 0; mode < 2; ++mode) {
+    base_us[mode].assign(max_batch_ + 1, 0.0);
+    for (int b = 1; b <= max_batch_; ++b) {
+      size_t i = 0;
+      while (i + 1 < sizes.size() && sizes[i + 1] < b) ++i;
+      if (sizes[i] >= b || i + 1 >= sizes.size()) {
+        base_us[mode][b] = measured[mode][i];
+      } else {
+        const double f = double(b - sizes[i]) / double(sizes[i + 1] - sizes[i]);
+        base_us[mode][b] =
+            measured[mode][i] + f * (measured[mode][i + 1] - measured[mode][i]);
+      }
     }
+    cost_[mode].Reset(base_us[mode]);
   }
+  explore_.assign(max_batch_ + 1, 0);
   begin_us_ = begin_best;
+  Publish();
   std::string table;
   for (size_t si = 0; si < sizes.size(); ++si) {
     char cell[32];
-    std::snprintf(cell, sizeof cell, " %d:%.0f", sizes[si], measured[si]);
+    if (threads_ > 1)
+      std::snprintf(cell, sizeof cell, " %d:%.0f/%.0f", sizes[si], measured[0][si], measured[1][si]);
+    else
+      std::snprintf(cell, sizeof cell, " %d:%.0f", sizes[si], measured[0][si]);
     table.append(cell);
   }
   log::Get("scheduler")->debug("StepRows us by rows:{}", table);
-  scale_.store(1.0);
   log::Get("scheduler")
       ->info("calibrated {}: BeginRow {:.0f} us, StepRows {:.0f} us at 1 row, {:.0f} us at {} rows",
-             policy_->identity(), begin_us_, base_us_[1], base_us_[max_batch_], max_batch_);
+             policy_->identity(), begin_us_, base_us[0][1], base_us[0][max_batch_], max_batch_);
 }
 
 void Scheduler::Answer(const Request& r, proto::ActionStatus status, const std::string& detail) {
@@ -212,18 +269,28 @@ void Scheduler::Answer(const Request& r, proto::ActionStatus status, const std::
 }
 
 void Scheduler::Admit(Clock::time_point now) {
-  const double safety = config_.safety_factor();
+  // The rows in flight, as the per-iteration time they tolerate (scheduler_rule.h).
+  Tolerance tol(rule_);
+  for (int row : active_)
+    tol.Add(Us(rows_[row].req.deadline - now), models::RemainingSteps(*workspace_, row));
   while (!free_rows_.empty()) {
     Request req;
+    AdmitDecision d{};
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      if (!PopQueued(&req)) break;
+      if (ring_count_ == 0) break;
+      now = Clock::now();
+      const int b = static_cast<int>(active_.size());
+      d = DecideAdmit(Us(ring_[ring_head_].deadline - now), full_steps_, begin_us_,
+                      IterUs(std::max(b, 1)), IterUs(b + 1), tol, rule_);
+      if (d.what == Admission::kWait) {
+        held_.fetch_add(1, std::memory_order_relaxed);
+        break;
+      }
+      PopQueued(&req);
     }
-    // Would it finish its fewest steps in time? If not, say so now rather than late.
-    const int rows_after = static_cast<int>(active_.size()) + 1;
-    const double need_us =
-        (begin_us_ + config_.min_steps() * PredictIterationUs(rows_after)) * safety;
-    if (Us(req.deadline - now) < need_us) {
+    if (d.what == Admission::kRefuse) {
+      // Say so now rather than late: not even min_steps fit before its deadline.
       Answer(req, proto::ACTION_DEADLINE_EXCEEDED,
              "waited " + std::to_string(static_cast<int>(Us(now - req.received))) +
                  " us for a row; no time left for its steps");
@@ -241,10 +308,16 @@ void Scheduler::Admit(Clock::time_point now) {
       Answer(req, proto::ACTION_INVALID_OBSERVATION, std::string("policy refused input: ") + e.what());
       continue;
     }
+    r.degraded = false;
+    if (d.what == Admission::kJoinShortened) {
+      models::ShortenRow(*policy_, *workspace_, row, d.steps);
+      r.degraded = true;
+      joined_shortened_.fetch_add(1, std::memory_order_relaxed);
+    }
     free_rows_.pop_back();
+    tol.Add(Us(req.deadline - now), models::RemainingSteps(*workspace_, row));
     r.req = std::move(req);
     r.active = true;
-    r.degraded = false;
     r.steps_done = 0;
     active_.push_back(row);
   }
@@ -253,19 +326,16 @@ void Scheduler::Admit(Clock::time_point now) {
 }
 
 void Scheduler::Plan(Clock::time_point now) {
-  if (!config_.degrade()) return;
-  const double per_iter = PredictIterationUs(static_cast<int>(active_.size())) *
-                          config_.safety_factor();
+  if (!rule_.degrade) return;
+  const double iter = IterUs(static_cast<int>(active_.size()));
   for (int row : active_) {
     Row& r = rows_[row];
     const int remaining = models::RemainingSteps(*workspace_, row);
-    if (remaining <= 1) continue;
-    const double left_us = Us(r.req.deadline - now);
-    if (remaining * per_iter <= left_us) continue;
-    const int fit = std::max(1, static_cast<int>(std::floor(left_us / per_iter)));
-    if (fit >= remaining) continue;
-    models::ShortenRow(*policy_, *workspace_, row, fit);
+    const int keep = PlanRow(Us(r.req.deadline - now), remaining, iter, rule_);
+    if (keep >= remaining) continue;
+    models::ShortenRow(*policy_, *workspace_, row, keep);
     r.degraded = true;
+    rows_shortened_.fetch_add(1, std::memory_order_relaxed);
   }
 }
 
@@ -331,6 +401,12 @@ void Scheduler::Loop() {
     beat();
     {
       std::unique_lock<std::mutex> lock(mutex_);
+      if (active_.empty() && ring_count_ == 0 && since_publish_ > 0) {
+        since_publish_ = 0;  // going idle: let other threads see what was learnt
+        lock.unlock();
+        Publish();
+        lock.lock();
+      }
       // Idle: wake every 100 ms to stamp the liveness beat (/healthz)
       while (active_.empty() && !(stop_ || ring_count_ > 0 || pending_policy_)) {
         cv_.wait_for(lock, std::chrono::milliseconds(100));
@@ -339,6 +415,7 @@ void Scheduler::Loop() {
       stopping = stop_;
       if (pending_policy_ && active_.empty()) next = std::move(pending_policy_);
     }
+    const auto iteration_start = Clock::now();
     if (next) {
       const std::string old_id = policy_->identity();
       SwapPolicy(std::move(next));
@@ -369,17 +446,23 @@ void Scheduler::Loop() {
     Plan(Clock::now());
     // One batched pass over every in-flight row
     const int b = static_cast<int>(active_.size());
+    const int threads = ChooseThreads(b);
     const auto t0 = Clock::now();
-    models::StepRows(*policy_, *workspace_, active_);
-    const double took = Us(Clock::now() - t0);
+    models::StepRows(*policy_, *workspace_, active_, threads);
+    const auto t1 = Clock::now();
+    if (threads > 1) ++multi_thread_iterations_;
     for (int row : active_) ++rows_[row].steps_done;
-    const double ratio = std::clamp(took / std::max(base_us_[b], 1e-3), 0.5, 4.0);
-    scale_.store(0.9 * scale_.load(std::memory_order_relaxed) + 0.1 * ratio,
-                 std::memory_order_relaxed);
     metrics_->iterations.fetch_add(1, std::memory_order_relaxed);
     metrics_->row_steps.fetch_add(b, std::memory_order_relaxed);
     metrics_->batch_rows.Observe(b);
     FinishDone();
+    // What this iteration cost, boundary to boundary: the step at b rows, and the rest.
+    const auto t2 = Clock::now();
+    cost_[threads > 1 ? 1 : 0].Observe(b, Us(t1 - t0), Us(t2 - iteration_start) - Us(t1 - t0));
+    if (++since_publish_ >= 64) {
+      since_publish_ = 0;
+      Publish();
+    }
   }
   in_flight_.store(0);
   beat_us_.store(0);

@@ -3,12 +3,15 @@
 // each row with its own robot's conditioning and its own step index; requests waiting in the
 // queue join at the next iteration; finished rows are answered at once.
 //
-// Deadlines: before each iteration the scheduler predicts, from a per-batch-size cost table
-// measured at start-up and scaled online by the measured iteration times, whether each row can
-// finish its remaining steps before its deadline; a row that cannot is shortened to as many
-// DDIM steps as fit (models::ShortenRow) and answered ACTION_DEGRADED. A request that cannot
-// even start in time is answered ACTION_DEADLINE_EXCEEDED; one that finds the queue full is
-// refused at once (Submit returns false, the caller answers ACTION_SHED). Never silent.
+// Deadlines (the rule: server/scheduler_rule.h, in words in server/README.md): at each step
+// boundary the scheduler predicts each row's finish time from the measured per-iteration cost
+// at the current batch size (calibrated at start-up, kept up to date online, stalls counted
+// apart) and shortens a row to the DDIM steps that fit (models::ShortenRow, answered
+// ACTION_DEGRADED) only when that prediction says it would miss. A waiting request joins at
+// the boundary that keeps every row in time; one that can no longer get its full steps joins
+// shortened; one that cannot even get min_steps is answered ACTION_DEADLINE_EXCEEDED; one that
+// finds the queue full is refused at once (Submit returns false, the caller answers
+// ACTION_SHED). Never silent.
 //
 // Hot reload: Reload() hands over a new policy; the scheduler stops admitting, finishes the
 // in-flight rows on the old policy (at most one request time), swaps, rebuilds the workspace
@@ -35,6 +38,7 @@
 #include "proto/server.pb.h"
 #include "proto/wire.pb.h"
 #include "server/metrics.h"
+#include "server/scheduler_rule.h"
 #include "server/session.h"
 
 namespace morphd::server {
@@ -94,6 +98,13 @@ class Scheduler {
   int64_t last_beat_us() const { return beat_us_.load(std::memory_order_relaxed); }
   // Predicted duration of one iteration with `rows` rows, us (after the online scaling).
   double PredictIterationUs(int rows) const;
+  // Decisions so far: requests held at a boundary (kWait, counted once per boundary), requests
+  // that joined shortened, rows in flight shortened, iterations counted as stalls.
+  struct Decisions {
+    uint64_t held = 0, joined_shortened = 0, rows_shortened = 0, stalls = 0;
+    uint64_t multi_thread_iterations = 0;  // iterations that used the workspace's helpers
+  };
+  Decisions decisions() const;
 
  private:
   struct Row {
@@ -106,6 +117,7 @@ class Scheduler {
   void Loop();
   void SwapPolicy(std::shared_ptr<const models::Policy> p);
   void Calibrate();
+  void Publish();  // copies the cost table for other threads
   void Admit(Clock::time_point now);
   void Plan(Clock::time_point now);
   void FinishDone();
@@ -125,9 +137,26 @@ class Scheduler {
   std::vector<Row> rows_;
   std::vector<int> active_;     // row indices in flight
   std::vector<int> free_rows_;  // row indices free
-  std::vector<double> base_us_;  // base_us_[b]: calibrated iteration time with b rows
+  // Per-iteration cost by batch size, learnt online: [0] StepRows on this thread alone, [1] with
+  // the workspace's helpers (scheduler.threads > 1, batches of >= 32 rows). Each iteration uses
+  // the one predicted faster; every kExplore-th iteration of a batch-size bucket tries the other
+  // so that both stay measured. So two threads are used only where they measured faster.
+  static constexpr int kExplore = 32;
+  IterationCost cost_[2];
+  int threads_ = 1;
+  std::vector<uint32_t> explore_;   // per batch size
+  uint64_t multi_thread_iterations_ = 0;
+  int ChooseThreads(int rows);      // 1 or threads_
+  double IterUs(int rows) const;    // the prediction the rule uses: the faster mode's
+  RuleParams rule_;
+  int full_steps_ = 1;           // steps of a full-quality reply
   double begin_us_ = 50;         // calibrated BeginRow time, us
-  std::atomic<double> scale_{1.0};  // measured / calibrated, EWMA
+  // Published for other threads (PredictIterationUs, decisions()).
+  mutable std::mutex published_mu_;
+  std::vector<double> published_iter_us_;  // [b]: IterationUs(b) at the last publication
+  uint64_t published_stalls_ = 0, published_multi_ = 0;
+  int since_publish_ = 0;
+  std::atomic<uint64_t> held_{0}, joined_shortened_{0}, rows_shortened_{0};
 
   // Shared with the submitting threads, under mutex_.
   mutable std::mutex mutex_;

@@ -1,3 +1,7 @@
+# The scheduler's decision rule on a fake clock and a fake step cost (no timing, no sockets).
+morphd_test(server_scheduler_rule_test
+  SOURCES scheduler_rule_test.cc
+  DEPS morphd::server GTest::gtest_main)
 # Server tests: the parts one by one (the data plane's intake and answers, one control
 # connection on a socket made here), then end-to-end tests on 127.0.0.1 with real sockets.
 # The wire codec's own tests are in tests/proto (wire_test.cc).
