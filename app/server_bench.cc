@@ -1,18 +1,28 @@
 // `morphd bench server`: the capacity of the policy server, beside its baselines, in one run.
 //
-// For each sampler (60-step DDPM, 10-step DDIM): the compute roofline (batched sampler
-// actions/s / 50, measured here with the same models:: calls the scheduler makes), the
-// batched server and the same server with batching off (max_batch 1), each driven by the
-// open-loop load generator over real sockets on 127.0.0.1 with an ascending robot count.
+// For each sampler (60-step DDPM, 10-step DDIM), `--runs` times (default 3): the compute
+// roofline (batched sampler actions/s / 50, measured with the same models:: calls the scheduler
+// makes, before and after the ladder), the batched server and the same server with batching
+// off (max_batch 1), each driven by the open-loop load generator over real sockets on 127.0.0.1
+// with an ascending robot count; each count is measured on one server and then the other, so
+// that the machine's changing load hits both alike.
 // Capacity = the largest measured robot count whose p99 round trip (from the intended send
 // time) is <= 10 ms with < 0.1 % misses and < 0.1 % degraded replies (full quality);
 // `capacity_robots_degraded_allowed` counts DEGRADED replies as served; `..._strict` also
-// demands that every smaller count passed. A failing point is measured up to three times and
-// the best run kept (a shared machine's scheduling noise can sink one run); the sweep stops after three
-// failing points in a row. The load generator runs in the same process and shares the CPUs.
+// demands that every smaller count passed. The ladder stops after two failing points in a row
+// (degraded replies allowed); then `--bisect` points between the last full-quality pass and the
+// first fail narrow the knee. A failing point is re-measured only with `--retries N`, and every
+// try is in the JSON (`attempt`, `retries`). The JSON has every run, and the median and spread
+// (`summary`); the top-level curve fields are the median run's.
+// The load generator runs in the same process; with `--pin on` (or auto on >= 4 cpus) its
+// threads run on the last core and the servers' threads (and the roofline) on the others.
+#include <pthread.h>
+#include <sched.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <fstream>
 #include <utility>
@@ -87,6 +97,8 @@ Roofline MeasureRoofline(const models::Policy& policy, const models::SampleOptio
 
 struct Curve {
   std::vector<LoadgenResult> points;
+  std::vector<int> attempts;  // per point: 0 first try, 1.. re-measurements
+  int retries = 0;
   int capacity = 0;       // full quality
   int capacity_any = 0;   // degraded answers count as served
   int capacity_strict = 0;  // full quality, and every smaller count too
@@ -104,30 +116,99 @@ void PrintPoint(const LoadgenResult& r, void* label) {
                r.mean_batch_rows, r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us);
 }
 
-// One measured point; a failing one is measured up to twice more and the best run kept.
-LoadgenResult MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c) {
-  lc.robots = robots;
-  lc.seed = 1000003ull * robots + 17;
-  LoadgenResult r = RunLoad(lc);
-  for (int retry = 0; retry < 2 && r.error.empty() && !Meets(r, c); ++retry) {
-    lc.seed += 1;
-    LoadgenResult again = RunLoad(lc);
-    if (Meets(again, c) || (again.error.empty() && again.miss_fraction() < r.miss_fraction()))
-      r = std::move(again);
-  }
-  return r;
+std::string LoadAverage() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  if (!(f >> a >> b >> c)) return "unknown";
+  return a + " " + b + " " + c;
 }
 
+// Where the bench's threads run: threads inherit the creating thread's CPU mask, so the main
+// thread takes the servers' mask before the servers start (and for the roofline) and the load
+// generator's before each RunLoad.
+struct Pinning {
+  bool on = false;
+  cpu_set_t server{}, loadgen{};
+  std::string note;
+  void Apply(const cpu_set_t& set) const {
+    if (on) pthread_setaffinity_np(pthread_self(), sizeof(cpu_set_t), &set);
+  }
+};
+
+Pinning MakePinning(const std::string& mode) {
+  Pinning p;
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  std::vector<int> cpus;
+  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0)
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+      if (CPU_ISSET(c, &allowed)) cpus.push_back(c);
+  const int n = static_cast<int>(cpus.size());
+  if (mode == "off") {
+    p.note = "off (--pin off)";
+    return p;
+  }
+  if (n < 2 || (mode == "auto" && n < 4)) {
+    p.note = "not pinned: " + std::to_string(n) +
+             " cpus (auto pins from 4; one core for the load generator would take half of two "
+             "from the server)";
+    return p;
+  }
+  p.on = true;
+  CPU_ZERO(&p.server);
+  CPU_ZERO(&p.loadgen);
+  for (int i = 0; i + 1 < n; ++i) CPU_SET(cpus[i], &p.server);
+  CPU_SET(cpus[n - 1], &p.loadgen);
+  p.note = "load generator on cpu " + std::to_string(cpus[n - 1]) + ", servers and roofline on " +
+           std::to_string(n - 1) + " other cpu(s)";
+  return p;
+}
+
+// One measured point; with retries, a failing one is measured again (every try kept).
+void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, int retries,
+                  const Pinning& pin, const std::string& label, std::vector<LoadgenResult>* tries,
+                  std::vector<int>* attempts) {
+  lc.robots = robots;
+  lc.seed = 1000003ull * robots + 17;
+  for (int attempt = 0; attempt <= retries; ++attempt) {
+    pin.Apply(pin.loadgen);
+    LoadgenResult r = RunLoad(lc);
+    pin.Apply(pin.server);
+    PrintPoint(r, const_cast<char*>(label.c_str()));
+    const bool ok = r.error.empty() && Meets(r, c);
+    const bool error = !r.error.empty();
+    tries->push_back(std::move(r));
+    attempts->push_back(attempt);
+    if (ok || error) return;
+    lc.seed += 1;
+  }
+}
+
+struct Arm {
+  Curve curve;
+  std::vector<int> attempts;  // per point
+  int fails = 0;              // failing coarse points in a row
+  bool stopped = false;
+  bool Passes(int n, const CapacityCriteria& c) const {
+    for (const auto& p : curve.points)
+      if (p.robots == n && Meets(p, c)) return true;
+    return false;
+  }
+};
+
 // The batched server and the same server with batching off, both up at once; each robot count
-// is measured on one and then the other, so that the machine's changing load hits both alike.
-// A curve stops after three failing points in a row.
+// is measured on one and then the other. A curve's ladder stops after two failing points in a
+// row (degraded allowed); then up to `bisect` points narrow its full-quality knee.
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
-                                const std::vector<int>& ladder, double seconds,
+                                int threads, const std::vector<int>& ladder, double seconds,
+                                int retries, int bisect, const Pinning& pin,
                                 const std::string& key) {
   proto::ServeConfig cb = base_config, cu = base_config;
   cb.mutable_scheduler()->set_max_batch(max_batch);
+  cb.mutable_scheduler()->set_threads(threads);
   cu.mutable_scheduler()->set_max_batch(1);
+  pin.Apply(pin.server);
   server::Server batched(cb, policy);
   server::Server unbatched(cu, policy);
   batched.Start();
@@ -138,30 +219,59 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
   CapacityCriteria any;
   CapacityCriteria full;
   full.max_degraded_fraction = 0.001;
-  Curve curves[2];
-  int fails[2] = {0, 0};
+  Arm arms[2];
   server::Server* servers[2] = {&batched, &unbatched};
   const std::string labels[2] = {key + " batched", key + " unbatched"};
   for (int n : ladder) {
-    if (fails[0] >= 3 && fails[1] >= 3) break;
+    if (arms[0].stopped && arms[1].stopped) break;
     for (int k = 0; k < 2; ++k) {
-      if (fails[k] >= 3) continue;
+      Arm& a = arms[k];
+      if (a.stopped) continue;
       lc.tcp_port = servers[k]->tcp_port();
-      curves[k].points.push_back(MeasurePoint(lc, n, any));
-      const LoadgenResult& r = curves[k].points.back();
-      PrintPoint(r, const_cast<char*>(labels[k].c_str()));
-      if (!r.error.empty()) fails[k] = 3;
-      fails[k] = Meets(r, any) ? 0 : fails[k] + 1;
+      MeasurePoint(lc, n, any, retries, pin, labels[k], &a.curve.points, &a.attempts);
+      const LoadgenResult& r = a.curve.points.back();
+      a.fails = Meets(r, any) ? 0 : a.fails + 1;
+      if (!r.error.empty() || a.fails >= 2) a.stopped = true;
     }
   }
-  for (auto& c : curves) {
+  // Narrow each full-quality knee: between the largest count that passed and the next
+  // measured count above it.
+  for (int step = 0; step < bisect; ++step) {
+    for (int k = 0; k < 2; ++k) {
+      Arm& a = arms[k];
+      const int lo = Knee(a.curve.points, full);
+      int hi = 0;
+      for (const auto& p : a.curve.points)
+        if (p.robots > lo && (hi == 0 || p.robots < hi)) hi = p.robots;
+      if (hi == 0 || hi - lo <= 1) continue;
+      const int mid = lo == 0 ? std::max(1, hi / 2) : (lo + hi) / 2;
+      if (mid == lo || mid == hi || a.Passes(mid, full)) continue;
+      lc.tcp_port = servers[k]->tcp_port();
+      MeasurePoint(lc, mid, full, retries, pin, labels[k] + " bisect", &a.curve.points,
+                   &a.attempts);
+    }
+  }
+  Curve out[2];
+  for (int k = 0; k < 2; ++k) {
+    // Sorted by robot count (tries of one count in order), so that `strict` reads the ladder.
+    std::vector<size_t> order(arms[k].curve.points.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) {
+      return arms[k].curve.points[x].robots < arms[k].curve.points[y].robots;
+    });
+    for (size_t i : order) {
+      out[k].points.push_back(arms[k].curve.points[i]);
+      out[k].attempts.push_back(arms[k].attempts[i]);
+    }
+    Curve& c = out[k];
     c.capacity = Knee(c.points, full);
     c.capacity_any = Knee(c.points, any);
     c.capacity_strict = Knee(c.points, full, /*strict=*/true);
+    for (int at : c.attempts) c.retries += at > 0;
   }
   batched.Shutdown();
   unbatched.Shutdown();
-  return {curves[0], curves[1]};
+  return {out[0], out[1]};
 }
 
 proto::ServerBenchCurve CurveMessage(const Curve& c) {
@@ -169,26 +279,59 @@ proto::ServerBenchCurve CurveMessage(const Curve& c) {
   out.set_capacity_robots(c.capacity);
   out.set_capacity_robots_degraded_allowed(c.capacity_any);
   out.set_capacity_robots_strict(c.capacity_strict);
-  for (const auto& p : c.points) *out.add_points() = PointMessage(p);
+  out.set_retries(c.retries);
+  CapacityCriteria full;
+  full.max_degraded_fraction = 0.001;
+  for (size_t i = 0; i < c.points.size(); ++i) {
+    proto::LoadgenPoint* p = out.add_points();
+    *p = PointMessage(c.points[i]);
+    if (i < c.attempts.size()) p->set_attempt(c.attempts[i]);
+    if (c.points[i].robots == c.capacity && Meets(c.points[i], full)) {
+      out.set_capacity_p99_ms(p->p99_ms());
+      out.set_capacity_server_p99_ms(p->server_p99_ms());
+    }
+  }
   return out;
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 int RunServerBench(const std::vector<std::string>& argv) {
   const cli::VerbUsage usage{
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
-      "       [--max_batch 64]",
+      "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
+      "       [--threads 1]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
-      "  10-step DDIM. Prints progress to stderr and JSON to stdout.\n"};
+      "  10-step DDIM, --runs times (median and spread in `summary`). Prints progress to\n"
+      "  stderr and JSON to stdout.\n"};
   proto::BenchServerFlags flags;
   if (auto rc = cli::ParseVerbArgs(usage, argv, nullptr, &flags)) return *rc;
   if (!(flags.seconds() > 0 && flags.seconds() <= 600) || flags.max_robots() < 1 ||
       flags.max_batch() < 1)
     return cli::UsageError(usage, "--seconds must be in (0, 600], --max_robots and --max_batch >= 1");
+  if (flags.runs() < 1 || flags.runs() > 20)
+    return cli::UsageError(usage, "--runs must be in 1..20, got " + std::to_string(flags.runs()));
+  if (flags.retries() < 0 || flags.retries() > 5)
+    return cli::UsageError(usage, "--retries must be in 0..5, got " + std::to_string(flags.retries()));
+  if (flags.bisect() < 0 || flags.bisect() > 8)
+    return cli::UsageError(usage, "--bisect must be in 0..8, got " + std::to_string(flags.bisect()));
+  if (flags.threads() < 1 || flags.threads() > 64)
+    return cli::UsageError(usage, "--threads must be in 1..64, got " + std::to_string(flags.threads()));
+  if (flags.pin() != "auto" && flags.pin() != "on" && flags.pin() != "off")
+    return cli::UsageError(usage, "--pin must be auto, on or off, got '" + flags.pin() + "'");
   const std::string json_path = flags.json(), samplers = flags.samplers();
   const double seconds = flags.seconds();
   const int max_robots = flags.max_robots(), max_batch = flags.max_batch();
+  const int runs = flags.runs();
+  const Pinning pin = MakePinning(flags.pin());
+  std::fprintf(stderr, "pinning: %s\n", pin.note.c_str());
   proto::LogConfig quiet;
   quiet.set_level("warn");
   log::Setup(quiet);
@@ -212,18 +355,31 @@ int RunServerBench(const std::vector<std::string>& argv) {
                 100, 120, 140, 160, 180, 200, 240, 280, 320, 360, 400, 480, 560, 640})
     if (n <= max_robots) ladder.push_back(n);
   auto num = [](double v) { return json::Significant(v, 6); };
+  const auto bench_t0 = Clock::now();
   proto::ServerBench head;
   head.set_bench("server");
   head.set_cpus(static_cast<int>(std::thread::hardware_concurrency()));
   head.set_model(policy->identity());
   head.set_trained_model(!model_path.empty());
   head.set_seconds_per_point(seconds);
+  head.set_runs(runs);
+  head.set_retries(flags.retries());
+  head.set_loadgen_pinned(pin.on);
+  head.set_pin_note(pin.note);
+  head.set_load_before(LoadAverage());
+  {
+    char buf[32];
+    const std::time_t t = std::time(nullptr);
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+    head.set_started_utc(buf);
+  }
   proto::ServerBenchCriteria* criteria = head.mutable_criteria();
   criteria->set_p99_ms(10);
   criteria->set_max_miss_fraction(0.001);
   criteria->set_full_quality_max_degraded_fraction(0.001);
   criteria->set_rate_hz(50);
   criteria->set_server_deadline_ms(base.scheduler().deadline_ms());
+  auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   std::vector<std::pair<std::string, proto::ServerBenchSampler>> per_sampler;
   for (const std::string name : {"ddpm", "ddim"}) {
     if (samplers.find(name) == std::string::npos) continue;
@@ -238,40 +394,103 @@ int RunServerBench(const std::vector<std::string>& argv) {
       return 1;
     }
     const std::string key = name + std::to_string(opts.steps);
-    std::fprintf(stderr, "%s: measuring the compute roofline (%d rows)...\n", key.c_str(), max_batch);
-    Roofline roof = MeasureRoofline(*policy, opts, max_batch, 2.0);
-    std::fprintf(stderr, "%s: roofline %.0f actions/s = %.1f robots; one row at a time %.1f robots\n",
-                 key.c_str(), roof.batched_actions_per_s, roof.batched_actions_per_s / 50,
-                 roof.single_actions_per_s / 50);
-    const auto [batched, unbatched] = RunPair(cfg, policy, max_batch, ladder, seconds, key);
-    // Again after the sweep: the machine's load drifts; the mean of the two is the baseline
-    const Roofline after = MeasureRoofline(*policy, opts, max_batch, 2.0);
-    std::fprintf(stderr, "%s: roofline after the sweep %.1f robots (before %.1f)\n", key.c_str(),
-                 after.batched_actions_per_s / 50, roof.batched_actions_per_s / 50);
-    const double before_robots = roof.batched_actions_per_s / 50;
-    roof.batched_actions_per_s = 0.5 * (roof.batched_actions_per_s + after.batched_actions_per_s);
-    roof.single_actions_per_s = 0.5 * (roof.single_actions_per_s + after.single_actions_per_s);
-    const double roof_robots = roof.batched_actions_per_s / 50;
-    auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
-    std::fprintf(stderr,
-                 "%s: capacity %d robots batched (%d with degraded replies allowed), %d unbatched "
-                 "(%.2fx); roofline %.1f (%.0f %%)\n",
-                 key.c_str(), batched.capacity, batched.capacity_any, unbatched.capacity,
-                 ratio(batched.capacity, unbatched.capacity), roof_robots,
-                 100 * ratio(batched.capacity, roof_robots));
     proto::ServerBenchSampler out;
-    out.set_roofline_actions_per_s(num(roof.batched_actions_per_s));
-    out.set_roofline_robots(num(roof_robots));
-    out.set_roofline_robots_before(num(before_robots));
-    out.set_roofline_robots_after(num(after.batched_actions_per_s / 50));
-    out.set_single_row_sampler_robots(num(roof.single_actions_per_s / 50));
     out.set_max_batch(max_batch);
-    *out.mutable_batched() = CurveMessage(batched);
-    *out.mutable_unbatched() = CurveMessage(unbatched);
-    out.set_capacity_ratio_batched_to_unbatched(num(ratio(batched.capacity, unbatched.capacity)));
-    out.set_capacity_fraction_of_roofline(num(ratio(batched.capacity, roof_robots)));
+    out.set_scheduler_threads(flags.threads());
+    std::vector<double> single;
+    for (int run = 0; run < runs; ++run) {
+      const auto run_t0 = Clock::now();
+      proto::ServerBenchRun* rm = out.add_runs();
+      rm->set_run(run);
+      rm->set_load_before(LoadAverage());
+      pin.Apply(pin.server);
+      std::fprintf(stderr, "%s run %d/%d (load %s): measuring the compute roofline (%d rows)...\n",
+                   key.c_str(), run + 1, runs, rm->load_before().c_str(), max_batch);
+      const Roofline before = MeasureRoofline(*policy, opts, max_batch, 2.0);
+      const auto [batched, unbatched] =
+          RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, flags.retries(),
+                  flags.bisect(), pin, key);
+      pin.Apply(pin.server);
+      const Roofline after = MeasureRoofline(*policy, opts, max_batch, 2.0);
+      // The machine's load drifts; the mean of before and after is the baseline.
+      const double roof = 0.5 * (before.batched_actions_per_s + after.batched_actions_per_s) / 50;
+      single.push_back(0.5 * (before.single_actions_per_s + after.single_actions_per_s) / 50);
+      rm->set_roofline_robots(num(roof));
+      rm->set_roofline_robots_before(num(before.batched_actions_per_s / 50));
+      rm->set_roofline_robots_after(num(after.batched_actions_per_s / 50));
+      *rm->mutable_batched() = CurveMessage(batched);
+      *rm->mutable_unbatched() = CurveMessage(unbatched);
+      rm->set_capacity_fraction_of_roofline(num(ratio(batched.capacity, roof)));
+      rm->set_capacity_ratio_batched_to_unbatched(num(ratio(batched.capacity, unbatched.capacity)));
+      rm->set_load_after(LoadAverage());
+      rm->set_wall_s(num(std::chrono::duration<double>(Clock::now() - run_t0).count()));
+      std::fprintf(stderr,
+                   "%s run %d: capacity %d robots batched (%d with degraded replies allowed), %d "
+                   "unbatched (%.2fx); roofline %.1f (%.0f %%); load %s -> %s\n",
+                   key.c_str(), run + 1, batched.capacity, batched.capacity_any,
+                   unbatched.capacity, ratio(batched.capacity, unbatched.capacity), roof,
+                   100 * ratio(batched.capacity, roof), rm->load_before().c_str(),
+                   rm->load_after().c_str());
+    }
+    // Summary over the runs; the top-level fields are the median run's (by batched capacity).
+    std::vector<double> cb, cu, ca, fr, rf, rt;
+    bool above = true;
+    for (const auto& r : out.runs()) {
+      cb.push_back(r.batched().capacity_robots());
+      cu.push_back(r.unbatched().capacity_robots());
+      ca.push_back(r.batched().capacity_robots_degraded_allowed());
+      fr.push_back(r.capacity_fraction_of_roofline());
+      rf.push_back(r.roofline_robots());
+      rt.push_back(r.capacity_ratio_batched_to_unbatched());
+      above = above && r.batched().capacity_robots() > r.unbatched().capacity_robots();
+    }
+    proto::ServerBenchSummary* sm = out.mutable_summary();
+    const auto spread = [&](const std::vector<double>& v) {
+      const double m = Median(v);
+      return m > 0 ? (*std::max_element(v.begin(), v.end()) - *std::min_element(v.begin(), v.end())) / m
+                   : 0.0;
+    };
+    sm->set_runs(runs);
+    sm->set_batched_capacity_median(num(Median(cb)));
+    sm->set_batched_capacity_min(static_cast<int>(*std::min_element(cb.begin(), cb.end())));
+    sm->set_batched_capacity_max(static_cast<int>(*std::max_element(cb.begin(), cb.end())));
+    sm->set_batched_capacity_spread(num(spread(cb)));
+    sm->set_unbatched_capacity_median(num(Median(cu)));
+    sm->set_unbatched_capacity_min(static_cast<int>(*std::min_element(cu.begin(), cu.end())));
+    sm->set_unbatched_capacity_max(static_cast<int>(*std::max_element(cu.begin(), cu.end())));
+    sm->set_unbatched_capacity_spread(num(spread(cu)));
+    sm->set_roofline_robots_median(num(Median(rf)));
+    sm->set_fraction_of_roofline_median(num(Median(fr)));
+    sm->set_fraction_of_roofline_min(num(*std::min_element(fr.begin(), fr.end())));
+    sm->set_batched_above_unbatched_every_run(above);
+    sm->set_batched_capacity_degraded_allowed_median(num(Median(ca)));
+    sm->set_ratio_batched_to_unbatched_median(num(Median(rt)));
+    std::vector<int> order(runs);
+    for (int i = 0; i < runs; ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](int a, int b) { return cb[a] < cb[b]; });
+    const proto::ServerBenchRun& med = out.runs(order[runs / 2]);
+    out.set_roofline_robots(med.roofline_robots());
+    out.set_roofline_actions_per_s(num(med.roofline_robots() * 50));
+    out.set_roofline_robots_before(med.roofline_robots_before());
+    out.set_roofline_robots_after(med.roofline_robots_after());
+    out.set_single_row_sampler_robots(num(Median(single)));
+    *out.mutable_batched() = med.batched();
+    *out.mutable_unbatched() = med.unbatched();
+    out.set_capacity_ratio_batched_to_unbatched(med.capacity_ratio_batched_to_unbatched());
+    out.set_capacity_fraction_of_roofline(med.capacity_fraction_of_roofline());
+    std::fprintf(stderr,
+                 "%s over %d runs: batched %.1f robots median (%d..%d, spread %.0f %%), unbatched "
+                 "%.1f (%d..%d); roofline %.1f; %.0f %% of roofline; batched above unbatched in "
+                 "every run: %s\n",
+                 key.c_str(), runs, sm->batched_capacity_median(), sm->batched_capacity_min(),
+                 sm->batched_capacity_max(), 100 * sm->batched_capacity_spread(),
+                 sm->unbatched_capacity_median(), sm->unbatched_capacity_min(),
+                 sm->unbatched_capacity_max(), sm->roofline_robots_median(),
+                 100 * sm->fraction_of_roofline_median(), above ? "yes" : "no");
     per_sampler.emplace_back(key, std::move(out));
   }
+  head.set_load_after(LoadAverage());
+  head.set_wall_s(num(std::chrono::duration<double>(Clock::now() - bench_t0).count()));
   // The per-sampler results sit at the top level under their key (ddpm60, ddim10).
   std::vector<std::pair<std::string, const google::protobuf::Message*>> members;
   for (const auto& [key, message] : per_sampler) members.emplace_back(key, &message);
