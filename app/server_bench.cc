@@ -9,9 +9,9 @@
 // Capacity = the largest measured robot count whose p99 round trip (from the intended send
 // time) is <= 10 ms with < 0.1 % misses and < 0.1 % degraded replies (full quality);
 // `capacity_robots_degraded_allowed` counts DEGRADED replies as served; `..._strict` also
-// demands that every smaller count passed. The ladder stops after two failing points in a row
-// (degraded replies allowed); then `--bisect` points between the last full-quality pass and the
-// first fail narrow the knee. A failing point is re-measured only with `--retries N`, and every
+// demands that every smaller count passed. The ladder stops after `--patience` (2) failing
+// points in a row (degraded replies allowed); then `--bisect` points between the last
+// full-quality pass and the first fail narrow the knee. A failing point is re-measured only with `--retries N`, and every
 // try is in the JSON (`attempt`, `retries`). The JSON has every run, and the median and spread
 // (`summary`); the top-level curve fields are the median run's.
 // The load generator runs in the same process; with `--pin on` (or auto on >= 4 cpus) its
@@ -197,12 +197,12 @@ struct Arm {
 };
 
 // The batched server and the same server with batching off, both up at once; each robot count
-// is measured on one and then the other. A curve's ladder stops after two failing points in a
-// row (degraded allowed); then up to `bisect` points narrow its full-quality knee.
+// is measured on one and then the other. A curve's ladder stops after `patience` failing points
+// in a row (degraded allowed); then up to `bisect` points narrow its full-quality knee.
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
                                 int threads, const std::vector<int>& ladder, double seconds,
-                                int retries, int bisect, const Pinning& pin,
+                                int retries, int bisect, int patience, const Pinning& pin,
                                 const std::string& key) {
   proto::ServeConfig cb = base_config, cu = base_config;
   cb.mutable_scheduler()->set_max_batch(max_batch);
@@ -231,7 +231,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       MeasurePoint(lc, n, any, retries, pin, labels[k], &a.curve.points, &a.attempts);
       const LoadgenResult& r = a.curve.points.back();
       a.fails = Meets(r, any) ? 0 : a.fails + 1;
-      if (!r.error.empty() || a.fails >= 2) a.stopped = true;
+      if (!r.error.empty() || a.fails >= patience) a.stopped = true;
     }
   }
   // Narrow each full-quality knee: between the largest count that passed and the next
@@ -305,7 +305,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
   const cli::VerbUsage usage{
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
-      "       [--threads 1]",
+      "       [--threads 1] [--patience 2]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
@@ -322,6 +322,8 @@ int RunServerBench(const std::vector<std::string>& argv) {
     return cli::UsageError(usage, "--retries must be in 0..5, got " + std::to_string(flags.retries()));
   if (flags.bisect() < 0 || flags.bisect() > 8)
     return cli::UsageError(usage, "--bisect must be in 0..8, got " + std::to_string(flags.bisect()));
+  if (flags.patience() < 1 || flags.patience() > 10)
+    return cli::UsageError(usage, "--patience must be in 1..10, got " + std::to_string(flags.patience()));
   if (flags.threads() < 1 || flags.threads() > 64)
     return cli::UsageError(usage, "--threads must be in 1..64, got " + std::to_string(flags.threads()));
   if (flags.pin() != "auto" && flags.pin() != "on" && flags.pin() != "off")
@@ -409,7 +411,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
       const Roofline before = MeasureRoofline(*policy, opts, max_batch, 2.0);
       const auto [batched, unbatched] =
           RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, flags.retries(),
-                  flags.bisect(), pin, key);
+                  flags.bisect(), flags.patience(), pin, key);
       pin.Apply(pin.server);
       const Roofline after = MeasureRoofline(*policy, opts, max_batch, 2.0);
       // The machine's load drifts; the mean of before and after is the baseline.

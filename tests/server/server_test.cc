@@ -95,6 +95,38 @@ TEST_F(ServerTest, BatchedActionsEqualDirectSamplerCallsAcrossRobots) {
   EXPECT_EQ(server_->metrics().deadline_misses.load(), 0u);
 }
 
+TEST_F(ServerTest, TwoSchedulerThreadsGiveTheSameActions) {
+  // scheduler.threads 2: batches of >= 32 rows may be split over the workspace's helper (the
+  // scheduler uses it where it measured faster); a row's action must not depend on that.
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_max_batch(48);
+  cfg.mutable_scheduler()->set_threads(2);
+  StartServer(cfg);
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (int i = 0; i < 40; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  const auto opts = server_->scheduler().options();
+  uint32_t max_rows = 0;
+  for (uint64_t seq = 1; seq <= 2; ++seq) {
+    std::vector<proto::Observation> sent;
+    for (size_t i = 0; i < clients.size(); ++i) {
+      sent.push_back(RandomObservation(seq, 1000 * seq + i));
+      clients[i]->SendObservation(sent.back());
+    }
+    for (size_t i = 0; i < clients.size(); ++i) {
+      auto a = clients[i]->ReadAction();
+      ASSERT_TRUE(a) << "no reply for robot " << i << " seq " << seq;
+      ASSERT_EQ(a->status(), proto::ACTION_OK) << a->detail();
+      max_rows = std::max(max_rows, a->batch_rows());
+      const auto want =
+          DirectAction(*policy_, opts, clients[i]->session_id(), sent[i], testing::Go1Profile());
+      for (int j = 0; j < 12; ++j)
+        EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5) << "robot " << i << " joint " << j;
+    }
+  }
+  EXPECT_GT(max_rows, 1u);
+  EXPECT_EQ(server_->metrics().replies(proto::ACTION_OK), 80u);
+}
+
 TEST_F(ServerTest, DdimServesItsStepsAndMatchesTheSampler) {
   auto cfg = TestConfig();
   cfg.mutable_scheduler()->set_sampler("ddim");
