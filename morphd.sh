@@ -53,7 +53,7 @@ run_tests() {
 
 demo() {
   build
-  "$BUILD_DIR/bin/morphd" demo "$@"
+  "$BUILD_DIR/bin/morphd" demo --out "$BUILD_DIR/demo" "$@"
 }
 
 cmd="${1:-help}"

@@ -25,16 +25,6 @@ proto::ExpertConfig LoadExpertConfig(const std::string& path) {
   return c;
 }
 
-template <typename Config>
-PolicyControllerOptions PolicyOptions(const Config& c) {
-  PolicyControllerOptions o;
-  o.model_path = c.model();
-  o.sampler = SamplerFromName(c.sampler());
-  o.steps = c.steps();
-  o.eta = static_cast<float>(c.eta());
-  return o;
-}
-
 bool WriteFile(const std::string& path, const std::string& text) {
   std::ofstream f(path);
   f << text;
@@ -74,30 +64,7 @@ int RunPlot(const std::vector<std::string>& args) {
                              "and\n  <out>_contacts.svg (foot contacts).\n"};
   if (auto rc = cli::ParseVerbArgs(usage, args, &config)) return *rc;
   try {
-    EpisodeSpec spec;
-    spec.world.robot = sim::LoadRobot(config.robot());
-    spec.world.slope_deg = config.slope();
-    spec.world.seed = config.seed();
-    spec.world.randomize = config.randomize();
-    spec.duration_s = config.duration();
-    const auto frequency = MakeFrequencyFn(config.expert_config());
-    std::stringstream ss(config.gaits());
-    std::string name;
-    double start = 0;
-    while (std::getline(ss, name, ',')) {
-      const auto g = GaitFromName(name);
-      if (!g) throw ConfigError("--gaits: unknown gait '" + name + "'");
-      CommandSegment s;
-      s.start_s = start;
-      s.command.gait = *g;
-      s.command.theta = GaitTheta(*g);
-      s.command.velocity = {static_cast<float>(config.vx()), static_cast<float>(config.vy()),
-                            static_cast<float>(config.wz())};
-      s.gait_frequency = frequency(config.robot(), *g, config.slope());
-      spec.commands.push_back(s);
-      start += config.switch_s();
-    }
-    if (spec.commands.empty()) throw ConfigError("--gaits is empty");
+    const EpisodeSpec spec = PlotEpisodeSpec(config);
     auto controller = MakeControllerFactory(config.controller(), config.expert_config(),
                                             PolicyOptions(config))();
     sim::World world(spec.world);
@@ -122,6 +89,45 @@ int RunPlot(const std::vector<std::string>& args) {
 }
 
 }  // namespace
+
+template <typename Config>
+PolicyControllerOptions PolicyOptions(const Config& c) {
+  PolicyControllerOptions o;
+  o.model_path = c.model();
+  o.sampler = SamplerFromName(c.sampler());
+  o.steps = c.steps();
+  o.eta = static_cast<float>(c.eta());
+  return o;
+}
+template PolicyControllerOptions PolicyOptions(const proto::EvalConfig&);
+template PolicyControllerOptions PolicyOptions(const proto::PlotConfig&);
+
+EpisodeSpec PlotEpisodeSpec(const proto::PlotConfig& config) {
+  EpisodeSpec spec;
+  spec.world.robot = sim::LoadRobot(config.robot());
+  spec.world.slope_deg = config.slope();
+  spec.world.seed = config.seed();
+  spec.world.randomize = config.randomize();
+  if (!config.pushes()) spec.world.ranges.push_probability = 0.0;  // as morphd eval
+  spec.duration_s = config.duration();
+  const auto frequency = MakeFrequencyFn(config.expert_config());
+  double start = 0;
+  for (const std::string& name : cli::SplitList(config.gaits())) {
+    const auto g = GaitFromName(name);
+    if (!g) throw ConfigError("--gaits: unknown gait '" + name + "'");
+    CommandSegment s;
+    s.start_s = start;
+    s.command.gait = *g;
+    s.command.theta = GaitTheta(*g);
+    s.command.velocity = {static_cast<float>(config.vx()), static_cast<float>(config.vy()),
+                          static_cast<float>(config.wz())};
+    s.gait_frequency = frequency(config.robot(), *g, config.slope());
+    spec.commands.push_back(s);
+    start += config.switch_s();
+  }
+  if (spec.commands.empty()) throw ConfigError("--gaits is empty");
+  return spec;
+}
 
 ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config,
                                         const PolicyControllerOptions& policy, bool action_error) {

@@ -6,7 +6,9 @@
 #include <vector>
 
 #include "proto/cli.h"
+#include "proto/expert.pb.h"
 #include "sim/eval/policy_controller.h"
+#include "sim/eval/runner.h"
 #include "sim/eval/table.h"
 
 namespace morphd::app {
@@ -23,5 +25,15 @@ eval::ControllerFactory MakeControllerFactory(const std::string& name,
                                               const eval::PolicyControllerOptions& policy = {},
                                               bool action_error = false);
 eval::FrequencyFn MakeFrequencyFn(const std::string& expert_config);
+
+// The policy options of an EvalConfig or PlotConfig (model, sampler, steps, eta). Throws
+// ConfigError for an unknown sampler.
+template <typename Config>
+eval::PolicyControllerOptions PolicyOptions(const Config& config);
+
+// The episode `morphd plot` runs for `config`: its robot, slope, seed, randomisation, duration
+// and the gait sequence (each gait `switch_s` long, all with the same velocity command). Throws
+// ConfigError for an unknown robot or gait or an empty sequence.
+eval::EpisodeSpec PlotEpisodeSpec(const proto::PlotConfig& config);
 
 }  // namespace morphd::app

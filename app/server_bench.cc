@@ -39,6 +39,7 @@
 #include "server/cli.h"
 #include "server/server.h"
 #include "app/loadgen_cli.h"
+#include "app/server_bench.h"
 #include "loadgen/loadgen.h"
 
 namespace morphd::app {
@@ -49,10 +50,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-struct Roofline {
-  double batched_actions_per_s = 0;
-  double single_actions_per_s = 0;
-};
+}  // namespace
 
 Roofline MeasureRoofline(const models::Policy& policy, const models::SampleOptions& base,
                          int rows, double seconds) {
@@ -94,6 +92,8 @@ Roofline MeasureRoofline(const models::Policy& policy, const models::SampleOptio
   }
   return r;
 }
+
+namespace {
 
 struct Curve {
   std::vector<LoadgenResult> points;

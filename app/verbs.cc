@@ -18,6 +18,7 @@
 #include "sim/farm/farm_cli.h"
 #include "sim/world/cli.h"
 #include "app/eval_cli.h"
+#include "app/report.h"
 #include "sim/experts/cli.h"
 
 namespace morphd::app {
@@ -80,6 +81,7 @@ std::vector<Verb> AllVerbs() {
   for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
   for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));
   for (auto& v : EvalVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : ReportVerbs()) verbs.push_back(std::move(v));
   for (auto& v : experts::ExpertVerbs()) verbs.push_back(std::move(v));
   verbs.push_back({"bench", "run a benchmark (morphd bench --help lists the targets)", RunBench});
   verbs.push_back({"demo", "run the end-to-end demo on the shipped policy", RunDemo});

@@ -28,7 +28,8 @@ set_tests_properties(build.thin_targets_refuse_simbody PROPERTIES
   PASS_REGULAR_EXPRESSION "Lean target 'morphd_thin_probe' links")
 
 # The README's main job, shortened: every stage runs and the demo ends cleanly.
-add_test(NAME cli.demo_short COMMAND morphd demo --walk_seconds 1 --serve_robots 3 --serve_seconds 1)
-set_tests_properties(cli.demo_short PROPERTIES PASS_REGULAR_EXPRESSION "demo finished\n" TIMEOUT 120)
-add_test(NAME cli.demo_bad_flag COMMAND morphd demo --walk_seconds -1)
+add_test(NAME cli.demo_short COMMAND morphd demo --farm_seconds 4 --render_seconds 1 --serve_robots 3 --serve_seconds 1 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_short)
+set_tests_properties(cli.demo_short PROPERTIES PASS_REGULAR_EXPRESSION "demo finished in [0-9]+ s\n"
+                     TIMEOUT 300 FIXTURES_SETUP demo_short)
+add_test(NAME cli.demo_bad_flag COMMAND morphd demo --farm_seconds -1)
 set_tests_properties(cli.demo_bad_flag PROPERTIES PASS_REGULAR_EXPRESSION "demo flags out of range")

@@ -54,6 +54,7 @@ struct FarmRobot {
   Eigen::Vector3d start_pos = Eigen::Vector3d::Zero();  // (3) m, world, at the first tick
   size_t segment = 0;
   bool command_set = false;  // the daemon has been told segment 0's command
+  FarmLive* live = nullptr;  // RunFarm's live counts (may be null)
 };
 
 // The 50 Hz log entry of this tick (the state the daemon reads now).
@@ -69,9 +70,11 @@ void LogTick(FarmRobot& r, double dt) {
   std::string why;
   if (r.world->FillTick(&t, dt, &why)) {
     if (r.report.falls++ == 0) r.report.fall_reason = why;
+    if (r.live) ++r.live->falls;
     log::Get("farm")->info("{} fell at t={:.2f}s: {}", r.report.name, t.time, why);
   }
   if (r.report.log.empty()) r.start_pos = t.base_pos;
+  if (r.live) r.live->sim_time_s = t.time;
   r.report.log.push_back(t);
   r.clock += dt * cs.frequency;
   r.clock -= std::floor(r.clock);
@@ -95,6 +98,17 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
   auto& rep = r.report;
   auto& ex = *r.link;
   const auto sc = r.session->counters();
+  const uint64_t sent0 = rep.sent, answered0 = rep.answered, late0 = rep.late, lost0 = rep.lost;
+  // Every round trip goes to the robot's histogram and to the live one.
+  auto record = [&](double rtt_s) {
+    const auto us = static_cast<uint64_t>(std::max(0.0, rtt_s) * 1e6);
+    rep.rtt.Record(us);
+    if (r.live) r.live->Record(us);
+  };
+  auto record_missing = [&] {
+    rep.rtt.RecordMissing();
+    if (r.live) r.live->RecordMissing();
+  };
   ++rep.ticks;
   if (!r.daemon->asked()) {
     ++rep.not_asked;
@@ -108,7 +122,7 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
     if (it == ex.pending_.end()) {
       // Cannot happen (SendTo made it and only Account erases); count it lost if it does.
       ++rep.lost;
-      rep.rtt.RecordMissing();
+      record_missing();
     } else {
       auto& e = it->second;
       // Real time: in time is what the daemon's session accepted before its deadline (the
@@ -118,16 +132,16 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
       const double rtt = e.answer_s - e.intended_s;
       if (used && (!lockstep || rtt <= deadline_s + 1e-9)) {
         ++rep.answered;
-        rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, rtt) * 1e6));
+        record(rtt);
         ex.pending_.erase(it);
       } else if (e.answered) {  // after the deadline (or lockstep: slower than it), or refused
         ++rep.late;
         const bool refused = e.status != proto::ACTION_OK && e.status != proto::ACTION_DEGRADED;
         if (refused) {
           ++rep.refused;
-          rep.rtt.RecordMissing();
+          record_missing();
         } else {
-          rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, rtt) * 1e6));
+          record(rtt);
         }
         ex.pending_.erase(it);
       } else {
@@ -140,7 +154,7 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
     auto it = ex.pending_.find(k);
     if (it == ex.pending_.end()) continue;
     ++rep.late;
-    rep.rtt.Record(static_cast<uint64_t>(std::max(0.0, it->second.answer_s - it->second.intended_s) * 1e6));
+    record(it->second.answer_s - it->second.intended_s);
     ex.pending_.erase(it);
   }
   ex.late_answers_.clear();
@@ -150,12 +164,19 @@ void Account(FarmRobot& r, uint64_t answered_before, uint64_t sent_before, doubl
       if (i->second.resolved_lost_pending && i->second.intended_s < MonotonicSeconds() - 2.0 &&
           !i->second.answered) {
         ++rep.lost;
-        rep.rtt.RecordMissing();
+        record_missing();
         i = ex.pending_.erase(i);
       } else {
         ++i;
       }
     }
+  }
+  if (r.live) {
+    ++r.live->ticks;
+    r.live->sent += rep.sent - sent0;
+    r.live->answered += rep.answered - answered0;
+    r.live->late += rep.late - late0;
+    r.live->lost += rep.lost - lost0;
   }
 }
 
@@ -167,6 +188,8 @@ void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double inten
   Account(r, sc.answered, sc.sent, deadline_s, lockstep);
   // A resume: blending back to the policy after a crouch (not the blend-in after standing up).
   const auto state = r.daemon->safety().state();
+  if (r.live && state == clients::SafetyState::kHold && r.last_state != clients::SafetyState::kHold)
+    ++r.live->holds;
   if (state == clients::SafetyState::kBlendBack &&
       (r.last_state == clients::SafetyState::kRampToSafe || r.last_state == clients::SafetyState::kSafe))
     ++r.report.resumes;
@@ -381,7 +404,7 @@ void AddToFarm(const FarmRobotReport& rep, FarmReport* report) {
 
 }  // namespace
 
-FarmReport RunFarm(const proto::FarmConfig& in) {
+FarmReport RunFarm(const proto::FarmConfig& in, FarmLive* live) {
   ValidateFarmConfig(in);
   const proto::FarmConfig c = Normalised(in);
   auto logger = log::Get("farm");
@@ -404,6 +427,7 @@ FarmReport RunFarm(const proto::FarmConfig& in) {
   uint32_t port = 0;
   const std::unique_ptr<InProcessServer> srv = StartServer(c, pki.get(), &report, &host, &port);
   const auto robots = MakeRobots(c, pki.get(), host, port, lockstep, period);
+  for (auto& r : robots) r->live = live;
   logger->info("farm: {} robots, {} clock, {:.1f} s, server {}", robots.size(), c.clock(),
                c.duration_s(), report.server);
   OpenSessions(robots);

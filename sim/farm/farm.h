@@ -30,7 +30,9 @@
 // Thread-safety: RunFarm is blocking and reentrant (each call owns its threads and sockets).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -106,9 +108,30 @@ struct FarmReport {
   double miss_fraction() const { return sent ? double(late + lost) / double(sent) : 1.0; }
 };
 
+// Live counts of a running farm, for a status line printed by another thread (`morphd demo`):
+// the robots' threads add to them after every tick. At the end ticks, sent, answered and falls
+// equal the report's sums; late and lost lag the report's by the exchanges still unresolved
+// (an answer may still come) that the end of the run counts (so sent - answered is what missed
+// so far).
+struct FarmLive {
+  std::atomic<uint64_t> ticks{0}, sent{0}, answered{0}, late{0}, lost{0}, holds{0}, falls{0};
+  std::atomic<double> sim_time_s{0};  // simulated time of the last robot to tick
+  // Round trips recorded so far (all robots); read with the mutex held.
+  std::mutex mu;
+  LatencyHistogram rtt;
+  void Record(uint64_t us) {
+    std::lock_guard<std::mutex> lock(mu);
+    rtt.Record(us);
+  }
+  void RecordMissing() {
+    std::lock_guard<std::mutex> lock(mu);
+    rtt.RecordMissing();
+  }
+};
+
 // Runs the farm. Throws ConfigError naming the field for a bad config; std::runtime_error when
-// the in-process server cannot start.
-FarmReport RunFarm(const proto::FarmConfig& config);
+// the in-process server cannot start. `live` (may be null) receives the counts as they happen.
+FarmReport RunFarm(const proto::FarmConfig& config, FarmLive* live = nullptr);
 
 // Checks `config` as RunFarm does (throws ConfigError), without running anything.
 void ValidateFarmConfig(const proto::FarmConfig& config);

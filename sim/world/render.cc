@@ -87,7 +87,8 @@ std::vector<P2> ConvexHull(std::vector<P2> pts) {
   return h;
 }
 
-// A 3 x 5 pixel font for the few characters the labels use.
+// A 3 x 5 pixel font: digits, upper-case letters (lower case drawn as upper case, but for the
+// "t" and "s" of the time labels), and a few signs; anything else is a blank.
 const char* Glyph(char c) {
   switch (c) {
     case '0': return "111101101101111";
@@ -105,16 +106,52 @@ const char* Glyph(char c) {
     case '=': return "000111000111000";
     case 't': return "010111010010011";
     case 's': return "000011110001110";
-    case 'F': return "111100110100100";
     case 'A': return "010101111101101";
-    case 'L': return "100100100100111";
+    case 'B': return "110101110101110";
+    case 'C': return "011100100100011";
+    case 'D': return "110101101101110";
     case 'E': return "111100110100111";
+    case 'F': return "111100110100100";
+    case 'G': return "011100101101011";
+    case 'H': return "101101111101101";
+    case 'I': return "111010010010111";
+    case 'J': return "001001001101010";
+    case 'K': return "101101110101101";
+    case 'L': return "100100100100111";
+    case 'M': return "101111111101101";
     case 'N': return "101111111111101";
-    default: return "000000000000000";
+    case 'O': return "010101101101010";
+    case 'P': return "110101110100100";
+    case 'Q': return "010101101110011";
+    case 'R': return "110101110101101";
+    case 'S': return "011100010001110";
+    case 'T': return "111010010010010";
+    case 'U': return "101101101101111";
+    case 'V': return "101101101101010";
+    case 'W': return "101101111111101";
+    case 'X': return "101101010101101";
+    case 'Y': return "101101010010010";
+    case 'Z': return "111001010100111";
+    case ':': return "000010000010000";
+    case '/': return "001001010100100";
+    case '(': return "010100100100010";
+    case ')': return "010001001001010";
+    case '%': return "101001010100101";
+    case ',': return "000000000010100";
+    case '+': return "000010111010000";
+    default:
+      if (c >= 'a' && c <= 'z') return Glyph(static_cast<char>(c - 'a' + 'A'));
+      return "000000000000000";
   }
 }
 
 void DrawText(Image& img, int x, int y, const std::string& s, int scale, uint32_t color) {
+  DrawLabel(img, x, y, s, color, scale);
+}
+
+}  // namespace
+
+void DrawLabel(Image& img, int x, int y, const std::string& s, uint32_t color, int scale) {
   for (char c : s) {
     const char* g = Glyph(c);
     for (int r = 0; r < 5; ++r)
@@ -126,7 +163,28 @@ void DrawText(Image& img, int x, int y, const std::string& s, int scale, uint32_
   }
 }
 
-}  // namespace
+Image StackStrips(const std::vector<Image>& strips, const std::vector<std::string>& captions) {
+  if (strips.empty()) throw std::invalid_argument("StackStrips: no images");
+  if (captions.size() != strips.size())
+    throw std::invalid_argument("StackStrips: one caption per image");
+  constexpr int kScale = 2, kCaptionH = 5 * kScale + 8, kMargin = 4;
+  int width = 0, height = kMargin;
+  for (const Image& s : strips) {
+    if (s.width <= 0 || s.height <= 0) throw std::invalid_argument("StackStrips: an empty image");
+    width = std::max(width, s.width + 2 * kMargin);
+    height += kCaptionH + s.height + kMargin;
+  }
+  Image out(width, height, 0xFFFFFF);
+  int y = kMargin;
+  for (size_t i = 0; i < strips.size(); ++i) {
+    DrawLabel(out, kMargin, y + 4, captions[i], kText, kScale);
+    y += kCaptionH;
+    for (int r = 0; r < strips[i].height; ++r)
+      for (int c = 0; c < strips[i].width; ++c) out.Set(kMargin + c, y + r, strips[i].Get(c, r));
+    y += strips[i].height + kMargin;
+  }
+  return out;
+}
 
 Snapshot TakeSnapshot(const World& world) {
   Snapshot s;

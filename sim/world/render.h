@@ -37,4 +37,12 @@ struct RenderOptions {
 Image RenderStrip(const std::vector<Snapshot>& frames, double slope_deg, double body_length,
                   const RenderOptions& options = {});
 
+// Several strips (e.g. one per robot) stacked top to bottom on white, each under its caption
+// (3 x 5 pixel font at scale 2: digits, letters, . - = : / ( ) % , +). Throws
+// std::invalid_argument for no images, an empty one, or a caption count that differs.
+Image StackStrips(const std::vector<Image>& strips, const std::vector<std::string>& captions);
+
+// Draws `text` with its top left at (x, y) in that font; pixels outside the image are skipped.
+void DrawLabel(Image& image, int x, int y, const std::string& text, uint32_t color, int scale = 2);
+
 }  // namespace morphd::sim

@@ -131,8 +131,17 @@ TEST_F(FarmTest, InjectedLossIsCountedLostAndReproducible) {
   c.mutable_faults()->set_loss(0.2);
   c.set_seed(7);
   const FarmReport a = RunFarm(c);
-  const FarmReport b = RunFarm(c);
+  FarmLive live;  // the live counts (the demo's status line) of the second run
+  const FarmReport b = RunFarm(c, &live);
   ASSERT_EQ(a.robots.size(), 2u);
+  EXPECT_EQ(live.ticks.load(), b.ticks);
+  EXPECT_EQ(live.sent.load(), b.sent);
+  EXPECT_EQ(live.answered.load(), b.answered);
+  EXPECT_LE(live.lost.load(), b.lost);  // unresolved exchanges are counted lost at the end
+  EXPECT_EQ(live.falls.load(), b.falls);
+  EXPECT_EQ(live.holds.load(), b.holds);
+  EXPECT_EQ(live.rtt.count(), b.answered + live.late.load() + live.lost.load());
+  EXPECT_GT(live.sim_time_s.load(), 2.9);
   for (size_t i = 0; i < 2; ++i) {
     const auto& r = a.robots[i];
     SCOPED_TRACE(r.name);
