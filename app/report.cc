@@ -859,8 +859,11 @@ void SectionRobustness(Ctx& c) {
           "Go1, Stoch 4 and Stoch 5 each through the real robot daemon (`clients::RobotDaemon`: "
           "history, session, safety watchdog hold -> crouch -> blend back) with its own session "
           "against the policy server in the same process serving the DDPM model (`morphd farm`, "
-          "sim/farm/README.md), lockstep clock (each world waits for its robot's answer, so the "
-          "machine's load does not change the walking), trot at vx 0.4 m/s.\n\n";
+          "sim/farm/README.md), lockstep clock (each world waits for its robot's answer up to 1 s), "
+          "trot at vx 0.4 m/s. The load still counts: an answer slower than the daemon's 16 ms "
+          "deadline is late (applied all the same), and a server that cannot keep up sheds "
+          "requests (refused: the watchdog holds), so on a loaded machine the baseline already "
+          "has late answers and holds; read each fault row against it.\n\n";
   const double farm_s = c.quick ? 4 : 12;
   struct Run { std::string name; std::function<void(proto::FarmConfig&)> set; };
   const std::vector<Run> runs = {
