@@ -65,8 +65,8 @@ TEST(ReportOutput, EverySectionWithItsFiguresAndTables) {
     EXPECT_EQ(Count(svg, "nan"), 0u) << file;
     ++figures;
   }
-  // tracking x2, contacts x robots, transitions, interpolation, sampling, farm latency (+ zero-shot).
-  EXPECT_GE(figures, 8);
+  // tracking x2, contacts, transitions and interpolation per robot, sampling, farm latency.
+  EXPECT_GE(figures, 7);
   // Every table's JSON named by a command was written and is an object.
   const std::regex json(R"(--json ([A-Za-z0-9_]+\.json))");
   int tables = 0;
@@ -88,7 +88,7 @@ TEST(ReportOutput, EverySectionWithItsFiguresAndTables) {
       continue;
     }
     if (header.empty()) header = line;
-    else EXPECT_EQ(Count(line, " | "), Count(header, " | ")) << line;
+    else if (line.rfind("|---", 0) != 0) EXPECT_EQ(Count(line, " | "), Count(header, " | ")) << line;
   }
 }
 
