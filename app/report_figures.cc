@@ -4,29 +4,13 @@
 #include <cmath>
 #include <sstream>
 
+#include "sim/eval/plot.h"
+
 namespace morphd::app::figures {
 namespace {
 
-std::string Escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else if (c == '\'') o += "&apos;";
-    else o += c;
-  }
-  return o;
-}
-
-double NiceStep(double span) {
-  if (!(span > 0)) return 1;
-  const double raw = span / 4;
-  const double p = std::pow(10.0, std::floor(std::log10(raw)));
-  for (double m : {1.0, 2.0, 5.0, 10.0})
-    if (m * p >= raw) return m * p;
-  return 10 * p;
-}
+using eval::SvgEscape;
+using eval::NiceTickStep;
 
 std::string Num(double v) {
   std::ostringstream o;
@@ -39,7 +23,7 @@ void Header(std::ostringstream& o, double w, double h, const std::string& title)
   o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << w << "' height='" << h
     << "' viewBox='0 0 " << w << " " << h << "' font-family='sans-serif'>\n"
     << "<rect width='100%' height='100%' fill='white'/>\n"
-    << "<text x='" << w / 2 << "' y='22' font-size='15' text-anchor='middle'>" << Escape(title)
+    << "<text x='" << w / 2 << "' y='22' font-size='15' text-anchor='middle'>" << SvgEscape(title)
     << "</text>\n";
 }
 
@@ -76,25 +60,25 @@ std::string LinePanelsSvg(const std::string& title, const std::vector<Panel>& pa
     yhi += pad;
     auto X = [&](double v) { return x0 + (v - xlo) / (xhi - xlo) * (x1 - x0); };
     auto Y = [&](double v) { return y1 - (v - ylo) / (yhi - ylo) * (y1 - y0); };
-    o << "<text x='" << x0 << "' y='" << y0 - 5 << "' font-size='12'>" << Escape(panel.title)
+    o << "<text x='" << x0 << "' y='" << y0 - 5 << "' font-size='12'>" << SvgEscape(panel.title)
       << "</text>\n";
     o << "<rect x='" << x0 << "' y='" << y0 << "' width='" << pw << "' height='" << ph
       << "' fill='none' stroke='#333'/>\n";
-    const double ys = NiceStep(yhi - ylo);
+    const double ys = NiceTickStep(yhi - ylo);
     for (double v = std::ceil(ylo / ys) * ys; v <= yhi + 1e-12; v += ys)
       o << "<line x1='" << x0 << "' y1='" << Y(v) << "' x2='" << x1 << "' y2='" << Y(v)
         << "' stroke='#e2e2e2'/><text x='" << x0 - 5 << "' y='" << Y(v) + 4
         << "' font-size='10' text-anchor='end'>" << Num(v) << "</text>\n";
-    const double xs = NiceStep(xhi - xlo);
+    const double xs = NiceTickStep(xhi - xlo);
     for (double v = std::ceil(xlo / xs) * xs; v <= xhi + 1e-12; v += xs)
       o << "<line x1='" << X(v) << "' y1='" << y1 << "' x2='" << X(v) << "' y2='" << y1 + 4
         << "' stroke='#333'/><text x='" << X(v) << "' y='" << y1 + 15
         << "' font-size='10' text-anchor='middle'>" << Num(v) << "</text>\n";
     o << "<text x='" << x0 - 46 << "' y='" << (y0 + y1) / 2 << "' font-size='11' transform='rotate(-90 "
-      << x0 - 46 << " " << (y0 + y1) / 2 << ")' text-anchor='middle'>" << Escape(panel.y_label)
+      << x0 - 46 << " " << (y0 + y1) / 2 << ")' text-anchor='middle'>" << SvgEscape(panel.y_label)
       << "</text>\n";
     o << "<text x='" << x1 << "' y='" << y1 + 28 << "' font-size='10' text-anchor='end'>"
-      << Escape(x_label) << "</text>\n";
+      << SvgEscape(x_label) << "</text>\n";
     for (const Series& s : panel.series) {
       o << "<polyline class='series' fill='none' stroke='" << s.colour << "' stroke-width='"
         << s.width << "'" << (s.dashed ? " stroke-dasharray='6 4'" : "") << " points='";
@@ -112,7 +96,7 @@ std::string LinePanelsSvg(const std::string& title, const std::vector<Panel>& pa
       o << "<line x1='" << x << "' y1='" << y - 4 << "' x2='" << x + 26 << "' y2='" << y - 4
         << "' stroke='" << s.colour << "' stroke-width='2.5'"
         << (s.dashed ? " stroke-dasharray='6 4'" : "") << "/><text x='" << x + 32 << "' y='" << y
-        << "' font-size='12'>" << Escape(s.name) << "</text>\n";
+        << "' font-size='12'>" << SvgEscape(s.name) << "</text>\n";
       x += 44 + 7.0 * s.name.size();
     }
   }
@@ -131,7 +115,7 @@ std::string ContactGroupsSvg(const std::string& title, const std::vector<Contact
     const ContactGroup& grp = groups[g];
     const double gy = top + g * (group_h + group_gap) + 14;
     o << "<text x='" << 10 << "' y='" << gy - 4 << "' font-size='13' font-weight='bold'>"
-      << Escape(grp.label) << "</text>\n";
+      << SvgEscape(grp.label) << "</text>\n";
     if (grp.ticks.empty()) {
       o << "<text x='" << x0 << "' y='" << gy + 20 << "' font-size='12' fill='#b00'>no ticks "
         << "(fell before the window)</text>\n";
@@ -170,7 +154,7 @@ std::string ContactGroupsSvg(const std::string& title, const std::vector<Contact
       }
     }
     const double yb = gy + kNumLegs * row_h + 2;
-    const double step = NiceStep(t1 - t0);
+    const double step = NiceTickStep(t1 - t0);
     for (double t = std::ceil(t0 / step) * step; t <= t1 + 1e-9; t += step)
       o << "<text x='" << X(t) << "' y='" << yb + 10 << "' font-size='9' text-anchor='middle'>"
         << Num(t) << "</text>\n";
@@ -196,16 +180,16 @@ std::string BarPanelsSvg(const std::string& title, const std::vector<BarPanel>& 
     if (hi - lo < 1e-12) hi = lo + 1;
     hi += 0.12 * (hi - lo);
     auto Y = [&](double v) { return y1 - (v - lo) / (hi - lo) * (y1 - y0); };
-    o << "<text x='" << x0 << "' y='" << y0 - 6 << "' font-size='12'>" << Escape(panel.title)
+    o << "<text x='" << x0 << "' y='" << y0 - 6 << "' font-size='12'>" << SvgEscape(panel.title)
       << "</text>\n<rect x='" << x0 << "' y='" << y0 << "' width='" << pw << "' height='" << ph
       << "' fill='none' stroke='#333'/>\n";
-    const double s = NiceStep(hi - lo);
+    const double s = NiceTickStep(hi - lo);
     for (double v = std::ceil(lo / s) * s; v <= hi + 1e-12; v += s)
       o << "<line x1='" << x0 << "' y1='" << Y(v) << "' x2='" << x1 << "' y2='" << Y(v)
         << "' stroke='#e2e2e2'/><text x='" << x0 - 5 << "' y='" << Y(v) + 4
         << "' font-size='10' text-anchor='end'>" << Num(v) << "</text>\n";
     o << "<text x='" << x0 - 42 << "' y='" << (y0 + y1) / 2 << "' font-size='11' transform='rotate(-90 "
-      << x0 - 42 << " " << (y0 + y1) / 2 << ")' text-anchor='middle'>" << Escape(panel.y_label)
+      << x0 - 42 << " " << (y0 + y1) / 2 << ")' text-anchor='middle'>" << SvgEscape(panel.y_label)
       << "</text>\n";
     const size_t n = std::max<size_t>(1, panel.bars.size());
     const double slot = pw / n, bw = slot * 0.62;
@@ -217,9 +201,9 @@ std::string BarPanelsSvg(const std::string& title, const std::vector<BarPanel>& 
       o << "<rect class='bar' x='" << cx - bw / 2 << "' y='" << ya << "' width='" << bw
         << "' height='" << std::max(0.5, yb - ya) << "' fill='" << b.colour << "'/>\n";
       o << "<text x='" << cx << "' y='" << ya - 4 << "' font-size='10' text-anchor='middle'>"
-        << Escape(b.text.empty() ? Num(b.value) : b.text) << "</text>\n";
+        << SvgEscape(b.text.empty() ? Num(b.value) : b.text) << "</text>\n";
       o << "<text x='" << cx << "' y='" << y1 + 14 << "' font-size='10' text-anchor='middle'>"
-        << Escape(b.label) << "</text>\n";
+        << SvgEscape(b.label) << "</text>\n";
     }
   }
   o << "</svg>\n";

@@ -19,28 +19,9 @@ const char* GaitColour(Gait g) {
   return "#ffffff";
 }
 
-std::string Escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
-  }
-  return o;
-}
-
-double NiceStep(double span) {
-  const double raw = span / 4;
-  const double p = std::pow(10.0, std::floor(std::log10(raw)));
-  for (double m : {1.0, 2.0, 5.0, 10.0})
-    if (m * p >= raw) return m * p;
-  return 10 * p;
-}
-
 // Time axis ticks along the bottom of a panel.
 void TimeAxis(std::ostringstream& o, double t0, double t1, double y, double x0, double x1) {
-  const double step = NiceStep(t1 - t0);
+  const double step = NiceTickStep(t1 - t0);
   for (double t = std::ceil(t0 / step) * step; t <= t1 + 1e-9; t += step) {
     const double x = x0 + (t - t0) / (t1 - t0) * (x1 - x0);
     o << "<line x1='" << x << "' y1='" << y << "' x2='" << x << "' y2='" << y + 4
@@ -74,7 +55,7 @@ std::string VelocitySvg(const std::vector<TickRecord>& ticks, const std::string&
   const double H = top + 3 * (panel_h + gap);
   o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << kW << "' height='" << H
     << "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='white'/>\n";
-  o << "<text x='" << kW / 2 << "' y='22' font-size='15' text-anchor='middle'>" << Escape(title)
+  o << "<text x='" << kW / 2 << "' y='22' font-size='15' text-anchor='middle'>" << SvgEscape(title)
     << "</text>\n";
   if (ticks.empty()) {
     o << "</svg>\n";
@@ -103,7 +84,7 @@ std::string VelocitySvg(const std::vector<TickRecord>& ticks, const std::string&
     GaitBands(o, ticks, x0, x1, y0, y1);
     o << "<rect x='" << x0 << "' y='" << y0 << "' width='" << x1 - x0 << "' height='" << panel_h
       << "' fill='none' stroke='#333'/>\n";
-    const double step = NiceStep(hi - lo);
+    const double step = NiceTickStep(hi - lo);
     for (double v = std::ceil(lo / step) * step; v <= hi; v += step) {
       o << "<line x1='" << x0 << "' y1='" << Y(v) << "' x2='" << x1 << "' y2='" << Y(v)
         << "' stroke='#ddd'/><text x='" << x0 - 5 << "' y='" << Y(v) + 4
@@ -132,7 +113,7 @@ std::string ContactSvg(const std::vector<TickRecord>& ticks, const std::string& 
   const double H = top + kNumLegs * row_h * 1.5 + 50;
   o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << kW << "' height='" << H
     << "' font-family='sans-serif'>\n<rect width='100%' height='100%' fill='white'/>\n";
-  o << "<text x='" << kW / 2 << "' y='22' font-size='15' text-anchor='middle'>" << Escape(title)
+  o << "<text x='" << kW / 2 << "' y='22' font-size='15' text-anchor='middle'>" << SvgEscape(title)
     << "</text>\n";
   if (ticks.empty()) {
     o << "</svg>\n";
@@ -178,6 +159,27 @@ std::string ContactSvg(const std::vector<TickRecord>& ticks, const std::string& 
     << "' font-size='11' text-anchor='end'>time (s); black: foot contact, grey: scheduled "
        "stance</text>\n</svg>\n";
   return o.str();
+}
+
+std::string SvgEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<') o += "&lt;";
+    else if (c == '>') o += "&gt;";
+    else if (c == '&') o += "&amp;";
+    else if (c == '\'') o += "&apos;";
+    else o += c;
+  }
+  return o;
+}
+
+double NiceTickStep(double span) {
+  if (!(span > 0)) return 1;
+  const double raw = span / 4;
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p >= raw) return m * p;
+  return 10 * p;
 }
 
 }  // namespace morphd::eval

@@ -19,4 +19,9 @@ std::string VelocitySvg(const std::vector<TickRecord>& ticks, const std::string&
 // pace blue, as in the paper).
 std::string ContactSvg(const std::vector<TickRecord>& ticks, const std::string& title);
 
+// Shared by the SVG writers (here and app/report_figures.cc): text escaped for SVG/XML, and
+// the axis tick step of 1, 2 or 5 x 10^k that gives about four ticks over `span` (1 if span <= 0).
+std::string SvgEscape(const std::string& s);
+double NiceTickStep(double span);
+
 }  // namespace morphd::eval
