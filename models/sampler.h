@@ -10,6 +10,10 @@
 //   DDIM (Song et al.): x0 = (x_t - sqrt(1 - abar_t) eps) / sqrt(abar_t)  (optionally clipped),
 //                       x_prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev - s^2) eps + s z,
 //                       s = eta sqrt((1 - abar_prev)/(1 - abar_t)) sqrt(1 - abar_t/abar_prev).
+//   A denoiser that predicts x0 (schedule predicts_sample()): `out` is x0 itself (clipped when
+//   the clip is on). DDPM takes the posterior mean above of that x0; DDIM uses that x0 and the
+//   noise it implies, eps = (x_t - sqrt(abar_t) x0) / sqrt(1 - abar_t). With the x0 and noise
+//   that match each other, both forms give the same step (tested).
 // Pure functions; no allocation.
 #pragma once
 
@@ -26,6 +30,7 @@ struct DdpmCoeffs {
   float clip;                  // 0: the eps form above; else the clipped-x0 posterior form
   float sqrt_ab, sqrt_1mab;    // x0 = (x_t - sqrt_1mab eps) / sqrt_ab
   float c_x0, c_xt;            // mean = c_x0 x0 + c_xt x_t
+  bool sample;                 // the network's output is x0, not the noise
 };
 inline DdpmCoeffs MakeDdpmCoeffs(const Schedule& s, int t) {
   const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(t - 1);
@@ -36,13 +41,18 @@ inline DdpmCoeffs MakeDdpmCoeffs(const Schedule& s, int t) {
           static_cast<float>(std::sqrt(ab)),
           static_cast<float>(std::sqrt(1.0 - ab)),
           static_cast<float>(std::sqrt(abp) * s.beta(t) / (1.0 - ab)),
-          static_cast<float>(std::sqrt(s.alpha(t)) * (1.0 - abp) / (1.0 - ab))};
+          static_cast<float>(std::sqrt(s.alpha(t)) * (1.0 - abp) / (1.0 - ab)),
+          s.predicts_sample()};
 }
-// x <- DDPM step; draws one normal per value from rng when sigma > 0.
+// x <- DDPM step from the network's output `eps` (the noise, or x0 when c.sample); draws one
+// normal per value from rng when sigma > 0.
 inline void DdpmUpdate(const DdpmCoeffs& c, float* x, const float* eps, int n, Rng& rng) {
   for (int i = 0; i < n; ++i) {
     float v;
-    if (c.clip > 0.f) {
+    if (c.sample) {
+      const float x0 = c.clip > 0.f ? std::clamp(eps[i], -c.clip, c.clip) : eps[i];
+      v = c.c_x0 * x0 + c.c_xt * x[i];
+    } else if (c.clip > 0.f) {
       const float x0 = std::clamp((x[i] - c.sqrt_1mab * eps[i]) / c.sqrt_ab, -c.clip, c.clip);
       v = c.c_x0 * x0 + c.c_xt * x[i];
     } else {
@@ -55,6 +65,7 @@ inline void DdpmUpdate(const DdpmCoeffs& c, float* x, const float* eps, int n, R
 
 struct DdimCoeffs {
   float sqrt_ab, sqrt_1mab, sqrt_ab_prev, dir, sigma, clip;
+  bool sample;  // the network's output is x0, not the noise
 };
 inline DdimCoeffs MakeDdimCoeffs(const Schedule& s, int t, int t_prev, float eta) {
   const double ab = s.alpha_bar(t), abp = s.alpha_bar_or_one(t_prev);
@@ -63,13 +74,14 @@ inline DdimCoeffs MakeDdimCoeffs(const Schedule& s, int t, int t_prev, float eta
   return {static_cast<float>(std::sqrt(ab)), static_cast<float>(std::sqrt(1 - ab)),
           static_cast<float>(std::sqrt(abp)),
           static_cast<float>(std::sqrt(std::max(0.0, 1 - abp - sigma * sigma))),
-          static_cast<float>(sigma), static_cast<float>(s.x0_clip())};
+          static_cast<float>(sigma), static_cast<float>(s.x0_clip()), s.predicts_sample()};
 }
-inline void DdimUpdate(const DdimCoeffs& c, float* x, const float* eps, int n, Rng& rng) {
+inline void DdimUpdate(const DdimCoeffs& c, float* x, const float* out, int n, Rng& rng) {
   for (int i = 0; i < n; ++i) {
-    float x0 = (x[i] - c.sqrt_1mab * eps[i]) / c.sqrt_ab;
+    float x0 = c.sample ? out[i] : (x[i] - c.sqrt_1mab * out[i]) / c.sqrt_ab;
     if (c.clip > 0.f) x0 = std::clamp(x0, -c.clip, c.clip);
-    float v = c.sqrt_ab_prev * x0 + c.dir * eps[i];
+    const float eps = c.sample ? (x[i] - c.sqrt_ab * x0) / c.sqrt_1mab : out[i];
+    float v = c.sqrt_ab_prev * x0 + c.dir * eps;
     if (c.sigma > 0.f) v += c.sigma * static_cast<float>(rng.Normal());
     x[i] = v;
   }

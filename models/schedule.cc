@@ -43,6 +43,7 @@ Schedule::Schedule(const proto::DiffusionSchedule& c) {
     throw std::invalid_argument("schedule.x0_clip must be >= 0, got " +
                                 std::to_string(c.x0_clip()));
   x0_clip_ = c.x0_clip();
+  predicts_sample_ = c.prediction() == proto::DiffusionSchedule::SAMPLE;
 }
 
 void Schedule::DdimTimesteps(int K, int S, int* out) {

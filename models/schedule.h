@@ -26,6 +26,8 @@ class Schedule {
   double alpha_bar(int k) const { return alpha_bar_[k]; }      // k = -1 gives 1
   double alpha_bar_or_one(int k) const { return k < 0 ? 1.0 : alpha_bar_[k]; }
   double x0_clip() const { return x0_clip_; }  // 0 = off
+  // The denoiser predicts x0 (DiffusionSchedule.prediction SAMPLE), not the noise.
+  bool predicts_sample() const { return predicts_sample_; }
 
   // The S timesteps a DDIM sampler with S steps visits, descending (first K-1, evenly spaced:
   // t_i = floor((i + 1) K / S) - 1 for i = S-1 .. 0). 1 <= S <= K; writes S values.
@@ -37,6 +39,7 @@ class Schedule {
   std::vector<double> beta_;
   std::vector<double> alpha_bar_;
   double x0_clip_ = 0.0;
+  bool predicts_sample_ = false;
 };
 
 }  // namespace morphd::models

@@ -288,9 +288,10 @@ void Trainer::MakeBatch(const std::vector<int>& idx, Rng& rng, BatchData* b) con
     const int k = static_cast<int>(rng.Below(K));
     const float sa = static_cast<float>(std::sqrt(schedule_.alpha_bar(k)));
     const float s1 = static_cast<float>(std::sqrt(1.0 - schedule_.alpha_bar(k)));
+    const bool sample = schedule_.predicts_sample();  // target x0, else the noise
     for (int i = 0; i < A; ++i) {
       const float e = static_cast<float>(rng.Normal());
-      t[i] = e;
+      t[i] = sample ? a[i] : e;
       x[i] = sa * a[i] + s1 * e;
     }
     b->s[j] = static_cast<float>(k) / K;

@@ -158,5 +158,55 @@ TEST_F(SamplerTest, DdpmX0ClipKeepsTheMeanAndBoundsAWrongPrediction) {
   EXPECT_LT(std::abs(b), 4.f);  // a clipped x0 keeps the step near the noise level
 }
 
+// A denoiser that predicts x0 (DiffusionSchedule.prediction SAMPLE): given the x0 that matches
+// the optimal noise, x0 = (x_t - sqrt(1 - ab) eps) / sqrt(ab), every DDPM and DDIM step (clip
+// off and on, eta 0 and 1, the same noise draws) equals the noise-predicting step, so the
+// analytic moment checks above hold for it too. A wrong x0 moves the step: the check can fail.
+TEST_F(SamplerTest, SamplePredictionStepsEqualTheNoiseSteps) {
+  for (double clip : {0.0, 5.0}) {
+    proto::DiffusionSchedule ce, cs;
+    ce.set_x0_clip(clip);
+    cs.set_x0_clip(clip);
+    cs.set_prediction(proto::DiffusionSchedule::SAMPLE);
+    const Schedule se(ce), ss(cs);
+    ASSERT_FALSE(se.predicts_sample());
+    ASSERT_TRUE(ss.predicts_sample());
+    for (int ddim = 0; ddim < 2; ++ddim) {
+      for (float eta : {0.f, 1.f}) {
+        Rng r1(7), r2(7);
+        float a = 1.3f, b = 1.3f;  // one chain each, fed the matching predictions
+        for (int t = 59; t >= 0; --t) {
+          const float eps = OptimalEps(se, t, a);
+          const float x0 = static_cast<float>((b - std::sqrt(1 - ss.alpha_bar(t)) * eps) /
+                                              std::sqrt(ss.alpha_bar(t)));
+          if (ddim) {
+            DdimUpdate(MakeDdimCoeffs(se, t, t - 1, eta), &a, &eps, 1, r1);
+            DdimUpdate(MakeDdimCoeffs(ss, t, t - 1, eta), &b, &x0, 1, r2);
+          } else {
+            DdpmUpdate(MakeDdpmCoeffs(se, t), &a, &eps, 1, r1);
+            DdpmUpdate(MakeDdpmCoeffs(ss, t), &b, &x0, 1, r2);
+          }
+          ASSERT_NEAR(a, b, 2e-3 * std::max(1.f, std::abs(a)))
+              << "clip " << clip << (ddim ? " ddim" : " ddpm") << " eta " << eta << " t " << t;
+        }
+      }
+    }
+    // The last step (t = 0) of a sample-predicting DDPM returns its x0 exactly: no noise, and
+    // the posterior mean's weight on x_t is 0.
+    Rng r(9);
+    float x = 0.9f;
+    const float x0 = -0.25f;
+    DdpmUpdate(MakeDdpmCoeffs(ss, 0), &x, &x0, 1, r);
+    EXPECT_NEAR(x, x0, 1e-6);
+    // A wrong x0 gives a different step.
+    float y = 0.9f, z = 0.9f;
+    const float wrong = x0 + 0.5f;
+    Rng r3(9), r4(9);
+    DdpmUpdate(MakeDdpmCoeffs(ss, 30), &y, &x0, 1, r3);
+    DdpmUpdate(MakeDdpmCoeffs(ss, 30), &z, &wrong, 1, r4);
+    EXPECT_GT(std::abs(y - z), 0.01);
+  }
+}
+
 }  // namespace
 }  // namespace morphd::models

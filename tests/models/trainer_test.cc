@@ -116,8 +116,12 @@ TEST_F(TrainerTest, RefusesBadData) {
 }
 
 // Two separated modes for the same condition: action = +-(0.5 + 0.3 vx) on every joint.
-// DDPM must put samples in both modes and few between; BC must land between them.
-TEST_F(TrainerTest, DiffusionKeepsBothModesBehaviourCloningAverages) {
+// DDPM must put samples in both modes and few between; BC must land between them. Run for a
+// noise-predicting (the paper) and an x0-predicting (schedule.prediction SAMPLE) denoiser.
+class TrainerModesTest : public TrainerTest,
+                         public ::testing::WithParamInterface<proto::DiffusionSchedule::Prediction> {};
+
+TEST_P(TrainerModesTest, DiffusionKeepsBothModesBehaviourCloningAverages) {
   TrainData data;
   Rng rng(11);
   auto mode_scale = [](float vx) { return 0.5f + 0.3f * vx; };
@@ -132,7 +136,9 @@ TEST_F(TrainerTest, DiffusionKeepsBothModesBehaviourCloningAverages) {
   }
   auto cfg = Quick(1000);  // batch 128, lr 1e-3: a few seconds
   cfg.set_val_fraction(0);
-  Trainer ddpm(Tiny(true), {}, cfg, data);
+  proto::DiffusionSchedule schedule;
+  schedule.set_prediction(GetParam());
+  Trainer ddpm(Tiny(true), schedule, cfg, data);
   ddpm.Run();
   cfg.set_steps(400);
   Trainer bc(Tiny(false), {}, cfg, data);
@@ -173,6 +179,13 @@ TEST_F(TrainerTest, DiffusionKeepsBothModesBehaviourCloningAverages) {
   EXPECT_LE(between, n / 10) << plus << " / " << minus << " / " << between;
   EXPECT_GE(bc_between, 9 * n_bc / 10);
 }
+
+INSTANTIATE_TEST_SUITE_P(Predictions, TrainerModesTest,
+                         ::testing::Values(proto::DiffusionSchedule::EPSILON,
+                                           proto::DiffusionSchedule::SAMPLE),
+                         [](const auto& info) {
+                           return proto::DiffusionSchedule::Prediction_Name(info.param);
+                         });
 
 }  // namespace
 }  // namespace morphd::models
