@@ -493,8 +493,9 @@ void SectionSampling(Ctx& c) {
 void SectionRobustness(Ctx& c) {
   const Models& m = c.models;
   c.md += "## 7. Robustness\n\n### Pushes, low friction, added mass\n\n"
-          "Trot at vx 0.5 m/s on flat ground, randomised as in the tables above, with one condition "
-          "changed: `pushes` = every episode is pushed (random horizontal pushes of 0.2-1 x 2 m/s^2 x "
+          "Trot at vx 0.5 m/s on flat ground under the expert, the DDPM policy and the BC baseline "
+          "(the same episodes, seeds and conditions for all three), randomised as in the tables "
+          "above, with one condition changed: `pushes` = every episode is pushed (random horizontal pushes of 0.2-1 x 2 m/s^2 x "
           "the robot's mass, 0.05-0.25 s long, every 2-5 s: the eval's push randomisation with "
           "probability 1 instead of 0.5); `friction 0.3` = ground friction 0.3 in every episode "
           "(training: 0.4-1.0); `mass +30 %` = 30 % of the trunk mass added (training: -10 % to "
@@ -511,7 +512,8 @@ void SectionRobustness(Ctx& c) {
          r.added_mass_min = r.added_mass_max = 0.3;
        }}};
   struct Ctl { std::string name, controller, model; };
-  const std::vector<Ctl> ctls = {{"expert", "expert", ""}, {"DDPM", "policy", m.ddpm}};
+  const std::vector<Ctl> ctls = {
+      {"expert", "expert", ""}, {"DDPM", "policy", m.ddpm}, {"BC", "policy", m.bc}};
   std::vector<Job> jobs;
   for (const Cond& cond : conds)
     for (const auto& r : c.robots)
@@ -526,8 +528,9 @@ void SectionRobustness(Ctx& c) {
           jobs.push_back(std::move(j));
         }
   RunJobs(c, jobs, "robustness");
-  c.md += "| condition | robot | expert survived | expert vx | DDPM survived | DDPM vx | DDPM RMS err |\n"
-          "|---|---|---|---|---|---|---|\n";
+  c.md += "| condition | robot | expert survived | expert vx | expert RMS err | DDPM survived | DDPM vx "
+          "| DDPM RMS err | BC survived | BC vx | BC RMS err |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|\n";
   size_t idx = 0;
   for (const Cond& cond : conds)
     for (const auto& r : c.robots) {
@@ -542,8 +545,7 @@ void SectionRobustness(Ctx& c) {
           vx += res.metrics.mean_velocity[0] / c.seeds;
           rms += res.metrics.rms_error[0] / c.seeds;
         }
-        row += fmt::format("| {}/{} | {} ", surv, c.seeds, Num(vx));
-        if (k > 0) row += fmt::format("| {} ", Num(rms));
+        row += fmt::format("| {}/{} | {} | {} ", surv, c.seeds, Num(vx), Num(rms));
       }
       c.md += row + "|\n";
     }
@@ -560,7 +562,9 @@ void SectionRobustness(Ctx& c) {
   c.md += "### The farm under faults: loss, delay, a server restart\n\n"
           "Go1, Stoch 4 and Stoch 5 each through the real robot daemon (`clients::RobotDaemon`: "
           "history, session, safety watchdog hold -> crouch -> blend back) with its own session "
-          "against the policy server in the same process serving the DDPM model (`morphd farm`, "
+          "against the policy server in the same process serving the DDPM model, then the same runs "
+          "with it serving the BC baseline (the expert is not a policy the server can serve, so "
+          "it has no rows here; `morphd farm`, "
           "sim/farm/README.md), lockstep clock (each world waits for its robot's answer up to 1 s), "
           "trot at vx 0.4 m/s. The load still counts: an answer slower than the daemon's 16 ms "
           "deadline is late (applied all the same), and a server that cannot keep up sheds "
@@ -579,39 +583,41 @@ void SectionRobustness(Ctx& c) {
          f.mutable_faults()->set_restart_at_s(farm_s / 3);
          f.mutable_faults()->set_restart_down_s(c.quick ? 1.0 : 2.0);
        }}};
-  c.md += "| run | sent | answered | late | lost | p50 ms | p99 ms | holds | crouches | resumes | falls | vx RMS err (mean of robots) |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  c.md += "| run | policy | sent | answered | late | lost | p50 ms | p99 ms | holds | crouches | resumes | falls | vx RMS err (mean of robots) |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   std::vector<std::string> cmds;
   std::string latency_file;
-  for (const Run& run : runs) {
-    proto::FarmConfig f;
-    f.set_robots(c.quick ? "go1=1" : "go1=1,stoch4=1,stoch5=1");
-    f.set_clock("lockstep");
-    f.set_duration_s(farm_s);
-    f.mutable_server()->set_model(m.ddpm);
-    run.set(f);
-    const std::string name = "farm_" + std::to_string(cmds.size());
-    f.set_json(name + ".json");
-    f.set_summary(false);
-    cmds.push_back(CommandLine("farm", f) + "   # " + run.name);
-    Say(c, "farm {}: {} s, robots {}", run.name, farm_s, f.robots());
-    const auto t0 = Clock::now();
-    const farm::FarmReport r = farm::RunFarm(f);
-    WriteText(c.out / f.json(), farm::FarmJson(r));
-    ++c.files;
-    if (latency_file.empty()) latency_file = WriteFigure(c, "farm_latency.svg", farm::LatencySvg(r));
-    double rms = 0;
-    for (const auto& rb : r.robots) rms += rb.metrics.rms_error[0] / std::max<size_t>(1, r.robots.size());
-    c.md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", run.name, r.sent,
-                        r.answered, r.late, r.lost, Num(r.rtt.QuantileMs(0.5), 2),
-                        r.rtt.QuantileMs(0.99) > 1e5 ? std::string("lost") : Num(r.rtt.QuantileMs(0.99), 2),
-                        r.holds, r.crouches, r.resumes, r.falls, Num(rms));
-    Say(c, "  farm {}: answered {}/{}, holds {}, falls {}, {:.0f} s", run.name, r.answered, r.sent,
-        r.holds, r.falls, std::chrono::duration<double>(Clock::now() - t0).count());
-  }
+  const std::vector<std::pair<std::string, std::string>> served = {{"DDPM", m.ddpm}, {"BC", m.bc}};
+  for (const auto& [policy, model] : served)
+    for (const Run& run : runs) {
+      proto::FarmConfig f;
+      f.set_robots(c.quick ? "go1=1" : "go1=1,stoch4=1,stoch5=1");
+      f.set_clock("lockstep");
+      f.set_duration_s(farm_s);
+      f.mutable_server()->set_model(model);
+      run.set(f);
+      const std::string name = "farm_" + std::to_string(cmds.size());
+      f.set_json(name + ".json");
+      f.set_summary(false);
+      cmds.push_back(CommandLine("farm", f) + "   # " + run.name + ", " + policy);
+      Say(c, "farm {} ({}): {} s, robots {}", run.name, policy, farm_s, f.robots());
+      const auto t0 = Clock::now();
+      const farm::FarmReport r = farm::RunFarm(f);
+      WriteText(c.out / f.json(), farm::FarmJson(r));
+      ++c.files;
+      if (latency_file.empty()) latency_file = WriteFigure(c, "farm_latency.svg", farm::LatencySvg(r));
+      double rms = 0;
+      for (const auto& rb : r.robots) rms += rb.metrics.rms_error[0] / std::max<size_t>(1, r.robots.size());
+      c.md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", run.name, policy, r.sent,
+                          r.answered, r.late, r.lost, Num(r.rtt.QuantileMs(0.5), 2),
+                          r.rtt.QuantileMs(0.99) > 1e5 ? std::string("lost") : Num(r.rtt.QuantileMs(0.99), 2),
+                          r.holds, r.crouches, r.resumes, r.falls, Num(rms));
+      Say(c, "  farm {} ({}): answered {}/{}, holds {}, falls {}, {:.0f} s", run.name, policy, r.answered, r.sent,
+          r.holds, r.falls, std::chrono::duration<double>(Clock::now() - t0).count());
+    }
   c.md += fmt::format("\n{:.0f} s per run. Latency = round trip from the tick's intended send time "
                       "(lost = never answered, ranked last); a hold = the watchdog kept the last "
-                      "targets for a tick without an answer. Latency of the baseline run:\n\n"
+                      "targets for a tick without an answer. Latency of the baseline run (DDPM):\n\n"
                       "![farm latency]({})\n\nCommands (JSON beside each, `farm_N.json`):\n\n",
                       farm_s, latency_file);
   c.md += Code(cmds);
