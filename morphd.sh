@@ -3,9 +3,10 @@
 #   ./morphd.sh demo    installs what it needs, builds, runs the demo on the shipped policy
 #   ./morphd.sh test    installs what it needs, builds, runs the whole test suite
 #   ./morphd.sh build   installs what it needs and builds (build/bin/)
-#   ./morphd.sh deps    only installs the Debian packages
+#   ./morphd.sh deps    only installs the Debian packages (`deps --test`: also the test-only ones)
 # Environment: MORPHD_BUILD_DIR (default build), MORPHD_CMAKE_ARGS (extra configure flags),
-# MORPHD_JOBS (default: number of cores).
+# MORPHD_JOBS (default: number of cores), MORPHD_NO_BROWSER=1 (test: do not install Chromium; the
+# two browser checks of the pages are then skipped, and ctest says so).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -17,6 +18,9 @@ PACKAGES=(
   libspdlog-dev libfmt-dev libasio-dev libsodium-dev libssl-dev python3 libpng-dev
   libgtest-dev libgmock-dev
 )
+# Only for `test`: a headless browser for the pages' screenshot checks (tests/app/page_check_test.cc);
+# about 120 MB to fetch, 414 MB installed, 25 packages (measured: 2 min 47 s on a loaded 2-core machine).
+TEST_PACKAGES=(chromium)
 
 say() { printf '\033[1m[morphd.sh]\033[0m %s\n' "$*"; }
 
@@ -26,12 +30,13 @@ as_root() {
 }
 
 deps() {
-  local missing=()
-  for p in "${PACKAGES[@]}"; do
+  local missing=() wanted=("${PACKAGES[@]}")
+  if [ "${1:-}" = --test ] && [ "${MORPHD_NO_BROWSER:-0}" != 1 ]; then wanted+=("${TEST_PACKAGES[@]}"); fi
+  for p in "${wanted[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
   if [ ${#missing[@]} -eq 0 ]; then
-    say "Debian packages: all ${#PACKAGES[@]} present"
+    say "Debian packages: all ${#wanted[@]} present"
     return
   fi
   say "installing Debian packages: ${missing[*]}"
@@ -40,14 +45,14 @@ deps() {
 }
 
 build() {
-  deps
+  deps "$@"
   # shellcheck disable=SC2086
   cmake -S "$ROOT" -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release ${MORPHD_CMAKE_ARGS:-}
   cmake --build "$BUILD_DIR" -j "$JOBS"
 }
 
 run_tests() {
-  build
+  build --test
   ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600 "$@"
 }
 
@@ -59,10 +64,10 @@ demo() {
 cmd="${1:-help}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
-  deps) deps ;;
+  deps) deps "$@" ;;
   build) build ;;
   test) run_tests "$@" ;;
   demo) demo "$@" ;;
-  help|-h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//' ;;
+  help|-h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0" ;;
   *) say "unknown command '$cmd' (demo, test, build, deps)"; exit 2 ;;
 esac

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <ctime>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -16,6 +17,8 @@
 #include <fmt/format.h>
 
 #include "app/eval_cli.h"
+#include "app/html.h"
+#include "app/report.h"
 #include "app/report_figures.h"
 #include "proto/cli.h"
 #include "proto/cli.pb.h"
@@ -24,6 +27,7 @@
 #include "proto/logging.h"
 #include "proto/server.pb.h"
 #include "proto/textproto.h"
+#include "proto/version.h"
 #include "server/cli.h"
 #include "server/server.h"
 #include "sim/eval/plot.h"
@@ -56,6 +60,23 @@ std::string PhaseText(const Phase& p) {
   if (p.wz != 0) s += fmt::format(" wz {:.1f}", p.wz);
   return s;
 }
+
+// The demo's page (index.html in the output folder): what each stage adds, as Markdown.
+struct DemoPage {
+  std::string farm;    // the farm: schedule and closing table (the summary, first on the page)
+  std::string serve;   // the capacity stage's table
+  std::string render;  // robots.png
+  std::string plots;   // the farm's latency, tracking and contact plots
+};
+
+std::string MdRow(const std::vector<std::string>& cells) {
+  std::string row;
+  for (const auto& c : cells) row += "| " + c + " ";
+  return row + "|\n";
+}
+
+// A latency quantile in ms, or "lost" where it is an unanswered request (ranked last, 1e9 ms).
+std::string P99Text(double ms) { return ms > 1e5 ? std::string("lost") : fmt::format("{:.2f} ms", ms); }
 
 bool WriteText(const fs::path& path, const std::string& text) {
   std::ofstream f(path);
@@ -152,7 +173,7 @@ class StatusLine {
 
 // Stage 1: the farm walks; a live status line; then the closing table and the plots.
 bool FarmStage(const proto::DemoFlags& f, const std::string& model_path, const fs::path& out,
-               std::vector<std::string>* files) {
+               std::vector<std::string>* files, DemoPage* page) {
   const double segment = f.farm_seconds() / 4;
   std::printf(
       "\n[1/3] a farm of 6 simulated robots (Go1, Stoch 4, Stoch 5, each on flat ground and on a "
@@ -187,6 +208,35 @@ bool FarmStage(const proto::DemoFlags& f, const std::string& model_path, const f
                 static_cast<unsigned long long>(rb.holds), static_cast<unsigned long long>(rb.answered),
                 static_cast<unsigned long long>(rb.sent));
   }
+  std::string& md = page->farm;
+  md += fmt::format(
+      "## The farm: 6 simulated robots through their daemons\n\n"
+      "Go1, Stoch 4 and Stoch 5, each on flat ground and on a {:.0f} degree slope, each through its "
+      "own robot daemon (the real `clients::RobotDaemon` with its safety watchdog) and session, "
+      "against the policy server ({} clock, {:.0f} s). Every robot follows the same command "
+      "schedule:",
+      kSlopeDeg, f.clock(), f.farm_seconds());
+  for (int k = 0; k < 4; ++k)
+    md += fmt::format("{} {:.1f} s `{}`", k ? "," : "", k * segment, PhaseText(kPhases[k]));
+  md += ". Each daemon first stands its robot up (1.5 s) and blends into the policy (0.5 s).\n\n";
+  md += "| robot | terrain | survived | falls | distance | vx RMS error | gait match | holds | answered / sent |\n"
+        "|---|---|---|---|---|---|---|---|---|\n";
+  for (size_t i = 0; i < r.robots.size(); ++i) {
+    const auto& rb = r.robots[i];
+    md += MdRow({rb.robot, i % 2 == 0 ? "flat" : fmt::format("{:.0f} deg up", kSlopeDeg),
+                 rb.falls == 0 ? "yes" : "**NO**", std::to_string(rb.falls),
+                 fmt::format("{:.1f} m", rb.distance_m), fmt::format("{:.3f}", rb.metrics.rms_error[0]),
+                 fmt::format("{:.2f}", rb.metrics.gait_match), std::to_string(rb.holds),
+                 fmt::format("{} / {}", rb.answered, rb.sent)});
+  }
+  md += fmt::format(
+      "\nAll robots: round trip p50 **{:.2f} ms**, p99 **{}**; {} holds, {} crouches, {} falls; "
+      "model `{}`. A hold = the watchdog kept the last targets for a tick without an answer; a "
+      "crouch = it gave up waiting and crouched the robot. Plots of this run: below the "
+      "picture.\n\n",
+      r.rtt.QuantileMs(0.5),
+      r.rtt.QuantileMs(0.99) > 1e5 ? "lost" : fmt::format("{:.2f} ms", r.rtt.QuantileMs(0.99)), r.holds,
+      r.crouches, r.falls, r.model);
   std::printf("  all: round trip p50 %.2f ms, p99 %s; %llu holds, %llu crouches, %llu falls; model %s\n",
               r.rtt.QuantileMs(0.5),
               r.rtt.QuantileMs(0.99) > 1e5 ? "lost" : fmt::format("{:.2f} ms", r.rtt.QuantileMs(0.99)).c_str(),
@@ -194,12 +244,14 @@ bool FarmStage(const proto::DemoFlags& f, const std::string& model_path, const f
               static_cast<unsigned long long>(r.falls), r.model.c_str());
   bool ok = WriteText(out / "farm.json", farm::FarmJson(r));
   files->push_back("farm.json");
+  page->plots = "## The farm's plots\n\n![round trips of the farm: every robot and all](latency.svg)\n\n";
   ok = WriteText(out / "latency.svg", farm::LatencySvg(r)) && ok;
   files->push_back("latency.svg");
   for (size_t i = 0; i < r.robots.size(); ++i) {
     const auto& rb = r.robots[i];
     const std::string terrain = i % 2 == 0 ? "flat" : "slope";
     const std::string name = "tracking_" + rb.robot + "_" + terrain + ".svg";
+    page->plots += fmt::format("![{} on {}: velocity against the command]({})\n\n", rb.robot, terrain, name);
     ok = WriteText(out / name, eval::VelocitySvg(rb.log, fmt::format("{} on {} ({} clock): command "
                                                                       "schedule of the demo", rb.robot, terrain, r.clock))) && ok;
     files->push_back(name);
@@ -207,6 +259,7 @@ bool FarmStage(const proto::DemoFlags& f, const std::string& model_path, const f
       const std::string cname = "contacts_" + rb.robot + ".svg";
       ok = WriteText(out / cname, eval::ContactSvg(rb.log, rb.robot + " on flat ground: foot contacts as the gait command changes")) && ok;
       files->push_back(cname);
+      page->plots += fmt::format("![{} on flat ground: foot contacts as the gait changes]({})\n\n", rb.robot, cname);
     }
   }
   return ok && !r.robots.empty();
@@ -215,12 +268,15 @@ bool FarmStage(const proto::DemoFlags& f, const std::string& model_path, const f
 // Stage 2: pictures of the three robots walking under the same policy (an in-process episode
 // per robot and terrain, the policy run directly, not through the server), as one PNG.
 bool RenderStage(const proto::DemoFlags& f, const std::shared_ptr<const models::Policy>& policy,
-                 const std::string& model_path, const fs::path& out, std::vector<std::string>* files) {
+                 const std::string& model_path, const fs::path& out, std::vector<std::string>* files,
+                 DemoPage* page) {
   std::printf("\n[2/3] rendering: each robot trots at vx 0.5 m/s under the same policy run directly "
               "(sim/eval, DDPM, no server), flat and %.0f degrees; 6 side-view frames each\n", kSlopeDeg);
   std::fflush(stdout);
   if (model_path.empty()) {
     std::printf("  skipped: no trained policy (an untrained one does not walk)\n");
+    page->render = "## The robots walking\n\n**No picture**: no trained policy was found (an "
+                   "untrained one does not walk), so `robots.png` was not drawn.\n\n";
     return true;
   }
   std::vector<sim::Image> strips;
@@ -260,6 +316,14 @@ bool RenderStage(const proto::DemoFlags& f, const std::shared_ptr<const models::
                   r.metrics.mean_velocity[0], r.metrics.survived ? "walked" : "FELL");
     }
   const sim::Image img = sim::StackStrips(strips, captions);
+  page->render = fmt::format(
+      "## The robots walking\n\nEach robot trots at vx 0.5 m/s under the same policy, run directly "
+      "(sim/eval, DDPM sampling, no server), on flat ground and up {:.0f} degrees: {} side-view "
+      "frames from the second half of a {:.0f} s episode per row (red feet: in contact).\n\n"
+      "![Go1, Stoch 4 and Stoch 5 walking, flat and on the slope](robots.png)\n\n",
+      kSlopeDeg, 6, f.render_seconds());
+  for (const auto& cap : captions) page->render += "- " + cap + "\n";
+  page->render += "\n";
   sim::WritePng(img, (out / "robots.png").string());
   files->push_back("robots.png");
   std::printf("  robots.png: %d x %d px, %.0f %% of it drawn\n", img.width, img.height,
@@ -271,7 +335,7 @@ bool RenderStage(const proto::DemoFlags& f, const std::shared_ptr<const models::
 // real wire protocol to it on 127.0.0.1 (open loop, 50 Hz each).
 bool ServeStage(const proto::DemoFlags& f, proto::ServeConfig config,
                 const std::shared_ptr<const models::Policy>& policy,
-                const std::string& model_path) {
+                const std::string& model_path, DemoPage* page) {
   std::printf("\n[3/3] the server's capacity side: %d virtual robots (no physics, loadgen/) at 50 Hz "
               "for %.0f s on 127.0.0.1, the real UDP/TCP wire protocol\n",
               f.serve_robots(), f.serve_seconds());
@@ -289,16 +353,56 @@ bool ServeStage(const proto::DemoFlags& f, proto::ServeConfig config,
   server.Shutdown();
   if (!r.error.empty()) {
     std::printf("  FAILED: %s\n", r.error.c_str());
+    page->serve = "## The server's capacity side\n\n**FAILED**: " + r.error + "\n\n";
     return false;
   }
   std::printf("  requests %llu: ok %llu, degraded (fewer DDIM steps) %llu, missed %llu\n",
               static_cast<unsigned long long>(r.sent), static_cast<unsigned long long>(r.ok),
               static_cast<unsigned long long>(r.degraded),
               static_cast<unsigned long long>(r.misses()));
-  std::printf("  round trip from intended send: p50 %.2f ms, p99 %.2f ms; mean batch %.1f rows, "
+  std::printf("  round trip from intended send: p50 %.2f ms, p99 %s; mean batch %.1f rows, "
               "mean denoising steps %.1f\n",
-              r.p_ms(0.5), r.p_ms(0.99), r.mean_batch_rows, r.mean_steps);
+              r.p_ms(0.5), P99Text(r.p_ms(0.99)).c_str(), r.mean_batch_rows, r.mean_steps);
+  page->serve = fmt::format(
+      "## The server's capacity side\n\n{} virtual robots (no physics, loadgen/) at 50 Hz for "
+      "{:.0f} s against the server on 127.0.0.1, through the real UDP/TCP wire protocol.\n\n"
+      "| requests | ok | degraded (fewer DDIM steps) | missed | p50 round trip | p99 round trip | mean batch rows | mean denoising steps |\n"
+      "|---|---|---|---|---|---|---|---|\n| {} | {} | {} | {} | {:.2f} ms | {} | {:.1f} | {:.1f} |\n\n"
+      "Missed = answered more than 20 ms after its intended send time, refused (shed, deadline "
+      "exceeded) or never answered; a p99 of \"lost\" = at least 1 % of the requests got no action (refused or never answered).\n\n",
+      f.serve_robots(), f.serve_seconds(), r.sent, r.ok, r.degraded, r.misses(), r.p_ms(0.5),
+      P99Text(r.p_ms(0.99)), r.mean_batch_rows, r.mean_steps);
   return r.ok + r.degraded > 0;
+}
+
+// index.html: the run on one static page (app/html.h; no script, nothing fetched).
+bool WritePage(const fs::path& out, const proto::DemoFlags& flags, const DemoPage& page,
+               const std::string& policy_id, const std::string& policy_file,
+               const std::vector<std::string>& files, double wall, bool ok) {
+  const std::time_t now = std::time(nullptr);
+  char when[64];
+  std::strftime(when, sizeof(when), "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+  std::string md = "# morphd demo: one diffusion policy served to a fleet of quadrupeds\n\n";
+  md += "> **What is simulated**: the robots (Simbody models of Unitree Go1, Stoch 4 and Stoch 5 "
+        "and their terrain) and the virtual robots of the capacity stage. **What is real**: the "
+        "policy server, the robot daemons with their safety watchdog, the sessions and the wire "
+        "protocol, all on 127.0.0.1 in one process. No real robot is involved.\n\n";
+  md += fmt::format("Made by `{}` on {} (source revision {}) in {:.0f} s: **{}**.\n\n",
+                    CommandLine("demo", flags), when, kSourceRevision, wall,
+                    ok ? "finished" : "finished with failures (see the terminal output)");
+  md += "| policy (MorphDLoco) | identity | file |\n|---|---|---|\n";
+  md += MdRow({"served to every robot", "`" + policy_id + "`",
+               policy_file.empty() ? "**none: UNTRAINED random weights** (no trained policy found)"
+                                   : "`" + policy_file + "`"});
+  md += "\n" + page.farm + page.serve + page.render + page.plots;
+  md += "## Files\n\n";
+  for (const auto& file : files) md += "- [" + file + "](" + file + ")\n";
+  md += "- index.html: this page\n\n"
+        "More: `morphd report` runs the paper's experiments (docs/report/ in the repository), "
+        "`morphd eval` the evaluation table, `deploy/sim_demo.sh` the daemon against separate "
+        "simulator processes with a server kill and restart.\n";
+  return WriteText(out / "index.html",
+                   html::Page("morphd demo", html::FromMarkdown(md)));
 }
 
 }  // namespace
@@ -341,6 +445,8 @@ int RunDemo(const std::vector<std::string>& args) {
               "all on 127.0.0.1 in this process.\n");
   bool ok = true;
   std::vector<std::string> files;
+  DemoPage page;
+  std::string policy_id = "none", policy_file;
   try {
     proto::ServeConfig config;
     config.set_bind_address("127.0.0.1");
@@ -353,20 +459,29 @@ int RunDemo(const std::vector<std::string>& args) {
                 model_path.empty() ? "UNTRAINED random weights: no trained policy found; robots will "
                                      "stand, hold and crouch, not walk"
                                    : model_path.c_str());
+    policy_id = policy->identity();
+    policy_file = model_path.empty() ? "" : fs::weakly_canonical(model_path, ec).string();
     std::fflush(stdout);
-    ok = FarmStage(f, model_path, out, &files) && ok;
-    ok = RenderStage(f, policy, model_path, out, &files) && ok;
+    ok = FarmStage(f, model_path, out, &files, &page) && ok;
+    ok = RenderStage(f, policy, model_path, out, &files, &page) && ok;
     std::fflush(stdout);
-    ok = ServeStage(f, config, policy, model_path) && ok;
+    ok = ServeStage(f, config, policy, model_path, &page) && ok;
     std::fflush(stdout);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "morphd demo: %s\n", e.what());
     return 1;
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (!WritePage(out, flags, page, policy_id, policy_file, files, wall, ok)) {
+    std::fprintf(stderr, "morphd demo: cannot write %s\n", (out / "index.html").c_str());
+    ok = false;
+  }
+  files.push_back("index.html");
   std::printf("\nwrote to %s:", fs::absolute(out).c_str());
   for (const auto& file : files) std::printf(" %s", file.c_str());
-  std::printf("\n(robots.png: the robots walking; latency.svg: round trips of the farm; tracking_*.svg: "
+  std::printf("\nopen %s in a browser: the page of this run (the summary, the pictures and plots)\n",
+              fs::absolute(out / "index.html").c_str());
+  std::printf("(robots.png: the robots walking; latency.svg: round trips of the farm; tracking_*.svg: "
               "velocity against the command; contacts_*.svg: feet as the gaits change)\n");
   std::printf("more: `morphd report` runs the paper's experiments (docs/report/), `morphd eval` the "
               "evaluation table, deploy/sim_demo.sh the daemon against separate simulator "

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -22,6 +23,7 @@
 #include <fmt/format.h>
 
 #include "app/eval_cli.h"
+#include "app/html.h"
 #include "app/report_figures.h"
 #include "app/server_bench.h"
 #include "models/policy.h"
@@ -98,6 +100,20 @@ std::string UtcNow() {
   return buf;
 }
 
+// index.html beside report.md: the same text as a static page (app/html.h) a browser opens.
+void WriteIndexHtml(Ctx& c) {
+  std::ifstream in(c.out / "report.md");
+  std::stringstream md;
+  md << in.rdbuf();
+  WriteText(c.out / "index.html",
+            html::Page("MorphDLoco on morphd: the paper's experiments",
+                       html::FromMarkdown(md.str()) +
+                           "<hr>\n<p>This page is <a href=\"report.md\">report.md</a> as HTML "
+                           "(written with it by <code>morphd report</code>; the figures and the "
+                           "JSON of every table lie beside it).</p>\n"));
+  ++c.files;
+}
+
 using SectionFn = void (*)(Ctx&);
 const std::vector<std::pair<std::string, SectionFn>>& SectionTable() {
   static const std::vector<std::pair<std::string, SectionFn>> t = {
@@ -162,33 +178,89 @@ int RunReport(const std::vector<std::string>& args) {
     std::fprintf(stderr, "morphd report: cannot create %s: %s\n", c.out.c_str(), ec.message().c_str());
     return 1;
   }
+  // --sections with a report.md already in DIR: only those sections are replaced in it, the
+  // others and the head (the run that made them) are kept, and a note under the title says
+  // what was rerun, when and how. Without one, report.md holds just the sections run.
+  const fs::path md_path = c.out / "report.md";
+  ReportParts parts;
+  parts.sections.assign(SectionTable().size(), "");
+  bool merge = false;
+  if (!flags.sections().empty() && fs::exists(md_path, ec)) {
+    std::ifstream in(md_path);
+    std::stringstream text;
+    text << in.rdbuf();
+    parts = SplitReport(text.str());
+    if (!parts.ok) {
+      std::fprintf(stderr,
+                   "morphd report: %s is not a morphd report (no '# MorphDLoco on morphd' title); "
+                   "--sections updates a report in place: move that file or choose another --out\n",
+                   md_path.c_str());
+      return 2;
+    }
+    const bool was_quick = parts.head.find("**QUICK run**") != std::string::npos;
+    if (was_quick != c.quick) {
+      std::fprintf(stderr,
+                   "morphd report: %s is a %s report; rerunning sections %s would mix quick and "
+                   "full sections: %s, or choose another --out\n",
+                   md_path.c_str(), was_quick ? "--quick" : "full",
+                   c.quick ? "with --quick" : "without --quick",
+                   was_quick ? "add --quick" : "drop --quick");
+      return 2;
+    }
+    merge = true;
+  }
   const std::string load0 = LoadAverage();
   const std::string started = UtcNow();
-  Say(c, "writing {} ({} sections, {} seeds x {:.0f} s per cell{}, {} threads)", (c.out / "report.md").string(),
-      todo.size(), c.seeds, c.duration, c.quick ? ", QUICK" : "", c.workers);
+  Say(c, "{} {} ({} sections, {} seeds x {:.0f} s per cell{}, {} threads)",
+      merge ? "updating" : "writing", md_path.string(), todo.size(), c.seeds, c.duration,
+      c.quick ? ", QUICK" : "", c.workers);
   std::vector<std::pair<std::string, double>> timings;
   try {
     for (const auto& [name, fn] : todo) {
       const double t = Since(c);
       Say(c, "section {}", name);
+      const size_t from = c.md.size();
       fn(c);
       c.md += "\n";
       timings.emplace_back(name, Since(c) - t);
+      const size_t index = std::find_if(SectionTable().begin(), SectionTable().end(),
+                                        [&](const auto& s) { return s.first == name; }) -
+                           SectionTable().begin();
+      parts.sections[index] = c.md.substr(from);
       // Written after every section, so that a long run shows what it has.
-      WriteText(c.out / "report.md", c.md);
+      WriteText(md_path, merge ? JoinReport(parts) : c.md);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "morphd report: %s\n", e.what());
     return 1;
   }
   const double total = Since(c);
+  std::string sections;
+  for (const auto& [name, s] : timings) sections += fmt::format("{}{} {:.0f} s", sections.empty() ? "" : ", ", name, s);
+  if (merge) {
+    // The note goes under the title line, newest first.
+    const std::string note = fmt::format(
+        "> **Updated**: section(s) {} rerun by `{}` on {} (source revision {}; {:.0f} s wall: {}; "
+        "{} seeds x {:.0f} s per cell; models {}, {}, {}; load average {} at the start, {} at the "
+        "end); the other sections are from the run described below.\n\n",
+        flags.sections(), CommandLine("report", flags), started, kSourceRevision, total, sections,
+        c.seeds, c.duration, c.models.ddpm_id, c.models.bc_id,
+        c.models.have_zero_shot ? c.models.zero_shot_id : "no zero-shot model", load0, LoadAverage());
+    size_t at = parts.head.find('\n');
+    at = at == std::string::npos ? parts.head.size() : at + 1;
+    if (at < parts.head.size() && parts.head[at] == '\n') ++at;
+    parts.head.insert(at, note);
+    WriteText(md_path, JoinReport(parts));
+    WriteIndexHtml(c);
+    Say(c, "updated {} ({}) and wrote {} more files in {:.0f} s", md_path.string(), flags.sections(),
+        c.files, total);
+    return 0;
+  }
   std::string head = "# MorphDLoco on morphd: the paper's experiments\n\n";
   if (c.quick)
     head += "> **QUICK run** (`--quick`: " + std::to_string(c.seeds) +
             " seed(s), short episodes, fewer cells): a test of the command, not the paper's "
             "figures.\n\n";
-  std::string sections;
-  for (const auto& [name, s] : timings) sections += fmt::format("{}{} {:.0f} s", sections.empty() ? "" : ", ", name, s);
   head += fmt::format(
       "Made by `{}` on {} (source revision {}), in **{:.0f} s wall** ({}) on {} cores with {} episode "
       "threads; load average (1, 5, 15 min) {} at the start, {} at the end (other jobs shared the "
@@ -208,12 +280,46 @@ int RunReport(const std::vector<std::string>& args) {
       "simulated (Simbody, sim/world); no real robot is involved. The policies see only what a "
       "robot's client sends the server (4-step history, profile, commands).\n\n",
       c.seeds, flags.seed(), c.duration);
-  WriteText(c.out / "report.md", head + c.md);
+  WriteText(md_path, head + c.md);
+  WriteIndexHtml(c);
   Say(c, "wrote {} and {} more files in {:.0f} s", (c.out / "report.md").string(), c.files, total);
   return 0;
 }
 
 }  // namespace
+
+ReportParts SplitReport(const std::string& md) {
+  ReportParts p;
+  p.sections.assign(SectionTable().size(), "");
+  std::string* into = &p.head;
+  bool fence = false;
+  for (size_t pos = 0; pos < md.size();) {
+    size_t end = md.find('\n', pos);
+    end = end == std::string::npos ? md.size() : end + 1;
+    const std::string line = md.substr(pos, end - pos);
+    pos = end;
+    if (line.rfind("```", 0) == 0) {
+      fence = !fence;
+    } else if (!fence && line.rfind("## ", 0) == 0) {
+      size_t k = 3;
+      size_t n = 0;
+      while (k < line.size() && k < 6 && std::isdigit(static_cast<unsigned char>(line[k])))
+        n = n * 10 + (line[k++] - '0');
+      if (k > 3 && k < line.size() && line[k] == '.' && n >= 1 && n <= p.sections.size())
+        into = &p.sections[n - 1];
+    } else if (!fence && into == &p.head && line.rfind("# MorphDLoco on morphd", 0) == 0) {
+      p.ok = true;
+    }
+    *into += line;
+  }
+  return p;
+}
+
+std::string JoinReport(const ReportParts& parts) {
+  std::string md = parts.head;
+  for (const auto& s : parts.sections) md += s;
+  return md;
+}
 
 const std::vector<std::string>& ReportSections() {
   static const std::vector<std::string> names = [] {

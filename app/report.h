@@ -18,6 +18,19 @@ std::vector<cli::Verb> ReportVerbs();
 // The report's sections in their order.
 const std::vector<std::string>& ReportSections();
 
+// report.md cut at its section headings ("## N. ..." at the start of a line outside code
+// blocks, N = 1..7 in ReportSections() order): `head` is what comes before the first, and
+// sections[N - 1] runs from its heading to the next one (or the end). `ok` is false when the
+// text is not a morphd report (no "# MorphDLoco on morphd" title line).
+struct ReportParts {
+  bool ok = false;
+  std::string head;
+  std::vector<std::string> sections;  // ReportSections().size() entries, "" = absent
+};
+ReportParts SplitReport(const std::string& md);
+// head + the present sections in order: SplitReport's inverse.
+std::string JoinReport(const ReportParts& parts);
+
 // One line of flags that sets every field that is set in `m` (nested messages as dotted
 // names, e.g. --faults.loss 0.2), after "morphd <verb>": the command that reproduces a run
 // made from that message.

@@ -16,9 +16,29 @@ set_tests_properties(cli.report_quick PROPERTIES FIXTURES_SETUP report_quick TIM
 # The demo's output: ctest's cli.demo_short (tests/CMakeLists.txt) writes it.
 add_executable(app_output_check output_check_test.cc)
 target_link_libraries(app_output_check PRIVATE morphd::app GTest::gtest GTest::gmock GTest::gtest_main)
+# --sections into that folder: report.md keeps the other sections and its head (a copy of the
+# file before goes to report.before.md; the output check compares the two).
+add_test(NAME cli.report_quick_sections
+         COMMAND sh -c "cp \"$1/report.md\" \"$1/report.before.md\" && exec \"$2\" report --quick --sections transitions --out \"$1\""
+                 _ ${CMAKE_CURRENT_BINARY_DIR}/report_quick $<TARGET_FILE:morphd>)
+set_tests_properties(cli.report_quick_sections PROPERTIES FIXTURES_REQUIRED report_quick
+                     FIXTURES_SETUP report_quick_updated TIMEOUT 300
+                     PASS_REGULAR_EXPRESSION "updated [^\n]*report.md \\(transitions\\)")
 add_test(NAME cli.report_quick_output COMMAND app_output_check --gtest_filter=ReportOutput.*)
-set_tests_properties(cli.report_quick_output PROPERTIES FIXTURES_REQUIRED report_quick
+set_tests_properties(cli.report_quick_output PROPERTIES FIXTURES_REQUIRED "report_quick;report_quick_updated"
                      ENVIRONMENT MORPHD_REPORT_OUT=${CMAKE_CURRENT_BINARY_DIR}/report_quick LABELS unit)
 add_test(NAME cli.demo_short_output COMMAND app_output_check --gtest_filter=DemoOutput.*)
 set_tests_properties(cli.demo_short_output PROPERTIES FIXTURES_REQUIRED demo_short
                      ENVIRONMENT MORPHD_DEMO_OUT=${PROJECT_BINARY_DIR}/tests/demo_short LABELS unit)
+
+# The pages (index.html) of both in a real headless browser (page_check_test.cc): every image
+# decodes, the demo's screenshot shows robots.png, and a copy without robots.png is caught.
+# Without Chromium the binary exits 77: ctest reports the tests as skipped, not passed.
+add_executable(app_page_check page_check_test.cc)
+target_link_libraries(app_page_check PRIVATE morphd::app morphd::test_support GTest::gtest GTest::gmock)
+add_test(NAME cli.demo_short_page COMMAND app_page_check --gtest_filter=PageCheck.Demo*)
+set_tests_properties(cli.demo_short_page PROPERTIES FIXTURES_REQUIRED demo_short SKIP_RETURN_CODE 77 TIMEOUT 400
+                     ENVIRONMENT "MORPHD_DEMO_OUT=${PROJECT_BINARY_DIR}/tests/demo_short;MORPHD_PAGE_CHECK_DIR=${CMAKE_CURRENT_BINARY_DIR}/page_check")
+add_test(NAME cli.report_quick_page COMMAND app_page_check --gtest_filter=PageCheck.Report*)
+set_tests_properties(cli.report_quick_page PROPERTIES FIXTURES_REQUIRED "report_quick;report_quick_updated" SKIP_RETURN_CODE 77 TIMEOUT 400
+                     ENVIRONMENT "MORPHD_REPORT_OUT=${CMAKE_CURRENT_BINARY_DIR}/report_quick;MORPHD_PAGE_CHECK_DIR=${CMAKE_CURRENT_BINARY_DIR}/page_check")

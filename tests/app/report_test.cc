@@ -5,9 +5,15 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <google/protobuf/util/message_differencer.h>
 
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "app/html.h"
 #include "app/report_figures.h"
 #include "proto/cli.h"
 #include "proto/cli.pb.h"
@@ -161,6 +167,87 @@ TEST_F(ReportTest, RefusesBadFlagsNamingThem) {
   EXPECT_THAT(err, HasSubstr("--duration must be in [4, 120] s"));
   EXPECT_THAT(err, HasSubstr("--zero_shot_model: no model file /nonexistent/z.model"));
   EXPECT_EQ(ReportSections().size(), 7u);
+}
+
+// The Markdown that report.md and the demo's summary use, as HTML.
+TEST_F(ReportTest, MarkdownBecomesHtmlWithTablesImagesCodeAndEscapes) {
+  const std::string md =
+      "# Title <x>\n\nSome **bold** and `a<b` text\nover two lines.\n\n"
+      "> **QUICK run**: a note\n\n"
+      "| robot | result |\n|---|---|\n| go1 | pass |\n| stoch4 | FAIL: \\|err\\| 0.2 > 0.1 |\n\n"
+      "![a plot](dir/plot.svg)\n\nInline ![i](x.png) and [a link](report.md).\n\n"
+      "```sh\nmorphd eval --robots a,b > out & <x>\n## not a heading\n```\n\n- one\n- two `c`\n\n### Sub\n";
+  const std::string h = html::FromMarkdown(md);
+  EXPECT_THAT(h, HasSubstr("<h1 id=\"title-x\">Title &lt;x&gt;</h1>"));
+  EXPECT_THAT(h, HasSubstr("<p>Some <strong>bold</strong> and <code>a&lt;b</code> text over two lines.</p>"));
+  EXPECT_THAT(h, HasSubstr("<blockquote>\n<p><strong>QUICK run</strong>: a note</p>\n</blockquote>"));
+  EXPECT_THAT(h, HasSubstr("<thead><tr><th>robot</th><th>result</th></tr></thead>"));
+  EXPECT_THAT(h, HasSubstr("<tr><td>go1</td><td class=\"pass\">pass</td></tr>"));
+  EXPECT_THAT(h, HasSubstr("<td class=\"fail\">FAIL: |err| 0.2 &gt; 0.1</td>"));  // \| is a pipe in a cell
+  EXPECT_THAT(h, HasSubstr("<figure><a href=\"dir/plot.svg\"><img src=\"dir/plot.svg\" alt=\"a plot\"></a>"));
+  EXPECT_THAT(h, HasSubstr("Inline <img src=\"x.png\" alt=\"i\"> and <a href=\"report.md\">a link</a>."));
+  EXPECT_THAT(h, HasSubstr("<pre><code>morphd eval --robots a,b &gt; out &amp; &lt;x&gt;\n## not a heading\n</code></pre>"));
+  EXPECT_THAT(h, HasSubstr("<ul>\n<li>one</li>\n<li>two <code>c</code></li>\n</ul>"));
+  EXPECT_THAT(h, HasSubstr("<h3 id=\"sub\">Sub</h3>"));
+  EXPECT_THAT(h, Not(HasSubstr("<h2")));
+  EXPECT_EQ(html::Escape("a&b<c>\"'"), "a&amp;b&lt;c&gt;&quot;&#39;");
+  const std::string page = html::Page("t & u", "<p>x</p>\n");
+  EXPECT_EQ(page.rfind("<!doctype html>", 0), 0u);
+  EXPECT_THAT(page, HasSubstr("<title>t &amp; u</title>"));
+  EXPECT_THAT(page, Not(HasSubstr("<script")));
+  EXPECT_THAT(page, Not(HasSubstr("http")));
+}
+
+// report.md cut at its numbered section headings (not inside code blocks) and joined back.
+TEST_F(ReportTest, ReportSplitsAtItsSectionsAndJoinsBack) {
+  const std::string head = "# MorphDLoco on morphd: the paper's experiments\n\nMade by x.\n\n";
+  const std::string s1 = "## 1. Velocity tracking\n\ntext\n```sh\n## 7. not a heading\n```\n\n";
+  const std::string s7 = "## 7. Robustness\n\n### Pushes\n\n| a |\n|---|\n";
+  const ReportParts p = SplitReport(head + s1 + s7);
+  EXPECT_TRUE(p.ok);
+  EXPECT_EQ(p.head, head);
+  ASSERT_EQ(p.sections.size(), ReportSections().size());
+  EXPECT_EQ(p.sections[0], s1);
+  EXPECT_EQ(p.sections[6], s7);
+  for (int i = 1; i < 6; ++i) EXPECT_EQ(p.sections[i], "") << i;
+  EXPECT_EQ(JoinReport(p), head + s1 + s7);
+  ReportParts q = p;
+  q.sections[6] = "## 7. Robustness\n\nnew\n";
+  EXPECT_EQ(JoinReport(q), head + s1 + "## 7. Robustness\n\nnew\n");
+  EXPECT_FALSE(SplitReport("# Some other file\n\n## 1. x\n").ok);
+}
+
+// --sections into a folder whose report.md is not a report, or a quick report without --quick
+// (or the other way round): refused naming the file, nothing run, the file left as it was.
+TEST_F(ReportTest, SectionsUpdateRefusesAFileItWouldSpoil) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("morphd_report_test_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto write = [&](const std::string& text) { std::ofstream(dir / "report.md") << text; };
+  auto read = [&] {
+    std::ifstream f(dir / "report.md");
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+  };
+  ::testing::internal::CaptureStderr();
+  write("# My notes\n");
+  EXPECT_EQ(Report({"--sections", "gaits", "--out", dir.string()}), 2);
+  EXPECT_EQ(read(), "# My notes\n");
+  const std::string quick = "# MorphDLoco on morphd: the paper's experiments\n\n> **QUICK run** (x)\n\n## 2. All four gaits\n";
+  write(quick);
+  EXPECT_EQ(Report({"--sections", "gaits", "--out", dir.string()}), 2);
+  EXPECT_EQ(read(), quick);
+  const std::string full = "# MorphDLoco on morphd: the paper's experiments\n\nMade by y.\n\n## 2. All four gaits\n";
+  write(full);
+  EXPECT_EQ(Report({"--sections", "gaits", "--quick", "--out", dir.string()}), 2);
+  EXPECT_EQ(read(), full);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(err, HasSubstr("is not a morphd report (no '# MorphDLoco on morphd' title)"));
+  EXPECT_THAT(err, HasSubstr("is a --quick report; rerunning sections without --quick would mix"));
+  EXPECT_THAT(err, HasSubstr("is a full report; rerunning sections with --quick would mix"));
+  fs::remove_all(dir);
 }
 
 }  // namespace
