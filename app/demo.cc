@@ -75,8 +75,9 @@ std::string MdRow(const std::vector<std::string>& cells) {
   return row + "|\n";
 }
 
-// A latency quantile in ms, or "lost" where it is an unanswered request (ranked last, 1e9 ms).
-std::string P99Text(double ms) { return ms > 1e5 ? std::string("lost") : fmt::format("{:.2f} ms", ms); }
+// A latency quantile in ms, or "lost" where it falls on requests without an answer (those rank
+// last, at 1e9 ms).
+std::string MsOrLost(double ms) { return ms > 1e5 ? std::string("lost") : fmt::format("{:.2f} ms", ms); }
 
 bool WriteText(const fs::path& path, const std::string& text) {
   std::ofstream f(path);
@@ -151,9 +152,10 @@ class StatusLine {
     const double t = live_->sim_time_s.load();
     const int phase = std::min(3, std::max(0, static_cast<int>(t / segment_)));
     const std::string line = fmt::format(
-        "  t {:5.1f} s | {} robots | {:<20} | answered {} of {} | p50 {:.1f} ms p99 {} | "
+        "  t {:5.1f} s | {} robots | {:<20} | answered {} of {} | p50 {} p99 {} | "
         "holds {} | falls {}",
-        t, robots_, PhaseText(kPhases[phase]), live_->answered.load(), live_->sent.load(), p50, p99 > 1e5 ? std::string("lost") : fmt::format("{:.1f} ms", p99),
+        t, robots_, PhaseText(kPhases[phase]), live_->answered.load(), live_->sent.load(), MsOrLost(p50),
+        MsOrLost(p99),
         live_->holds.load(), live_->falls.load());
     if (tty_)
       std::printf("\r%-150s%s", line.c_str(), last ? "\n" : "");
@@ -230,16 +232,14 @@ bool FarmStage(const proto::DemoFlags& f, const std::string& model_path, const f
                  fmt::format("{} / {}", rb.answered, rb.sent)});
   }
   md += fmt::format(
-      "\nAll robots: round trip p50 **{:.2f} ms**, p99 **{}**; {} holds, {} crouches, {} falls; "
+      "\nAll robots: round trip p50 **{}**, p99 **{}**; {} holds, {} crouches, {} falls; "
       "model `{}`. A hold = the watchdog kept the last targets for a tick without an answer; a "
       "crouch = it gave up waiting and crouched the robot. Plots of this run: below the "
       "picture.\n\n",
-      r.rtt.QuantileMs(0.5),
-      r.rtt.QuantileMs(0.99) > 1e5 ? "lost" : fmt::format("{:.2f} ms", r.rtt.QuantileMs(0.99)), r.holds,
-      r.crouches, r.falls, r.model);
-  std::printf("  all: round trip p50 %.2f ms, p99 %s; %llu holds, %llu crouches, %llu falls; model %s\n",
-              r.rtt.QuantileMs(0.5),
-              r.rtt.QuantileMs(0.99) > 1e5 ? "lost" : fmt::format("{:.2f} ms", r.rtt.QuantileMs(0.99)).c_str(),
+      MsOrLost(r.rtt.QuantileMs(0.5)), MsOrLost(r.rtt.QuantileMs(0.99)), r.holds, r.crouches, r.falls,
+      r.model);
+  std::printf("  all: round trip p50 %s, p99 %s; %llu holds, %llu crouches, %llu falls; model %s\n",
+              MsOrLost(r.rtt.QuantileMs(0.5)).c_str(), MsOrLost(r.rtt.QuantileMs(0.99)).c_str(),
               static_cast<unsigned long long>(r.holds), static_cast<unsigned long long>(r.crouches),
               static_cast<unsigned long long>(r.falls), r.model.c_str());
   bool ok = WriteText(out / "farm.json", farm::FarmJson(r));
@@ -360,18 +360,18 @@ bool ServeStage(const proto::DemoFlags& f, proto::ServeConfig config,
               static_cast<unsigned long long>(r.sent), static_cast<unsigned long long>(r.ok),
               static_cast<unsigned long long>(r.degraded),
               static_cast<unsigned long long>(r.misses()));
-  std::printf("  round trip from intended send: p50 %.2f ms, p99 %s; mean batch %.1f rows, "
+  std::printf("  round trip from intended send: p50 %s, p99 %s; mean batch %.1f rows, "
               "mean denoising steps %.1f\n",
-              r.p_ms(0.5), P99Text(r.p_ms(0.99)).c_str(), r.mean_batch_rows, r.mean_steps);
+              MsOrLost(r.p_ms(0.5)).c_str(), MsOrLost(r.p_ms(0.99)).c_str(), r.mean_batch_rows, r.mean_steps);
   page->serve = fmt::format(
       "## The server's capacity side\n\n{} virtual robots (no physics, loadgen/) at 50 Hz for "
       "{:.0f} s against the server on 127.0.0.1, through the real UDP/TCP wire protocol.\n\n"
       "| requests | ok | degraded (fewer DDIM steps) | missed | p50 round trip | p99 round trip | mean batch rows | mean denoising steps |\n"
-      "|---|---|---|---|---|---|---|---|\n| {} | {} | {} | {} | {:.2f} ms | {} | {:.1f} | {:.1f} |\n\n"
+      "|---|---|---|---|---|---|---|---|\n| {} | {} | {} | {} | {} | {} | {:.1f} | {:.1f} |\n\n"
       "Missed = answered more than 20 ms after its intended send time, refused (shed, deadline "
-      "exceeded) or never answered; a p99 of \"lost\" = at least 1 % of the requests got no action (refused or never answered).\n\n",
-      f.serve_robots(), f.serve_seconds(), r.sent, r.ok, r.degraded, r.misses(), r.p_ms(0.5),
-      P99Text(r.p_ms(0.99)), r.mean_batch_rows, r.mean_steps);
+      "exceeded) or never answered; a p99 of \"lost\" = at least 1 % of the requests got no action (refused or never answered), a p50 of \"lost\" at least half of them.\n\n",
+      f.serve_robots(), f.serve_seconds(), r.sent, r.ok, r.degraded, r.misses(), MsOrLost(r.p_ms(0.5)),
+      MsOrLost(r.p_ms(0.99)), r.mean_batch_rows, r.mean_steps);
   return r.ok + r.degraded > 0;
 }
 
@@ -414,7 +414,8 @@ int RunDemo(const std::vector<std::string>& args) {
       "  (1) the policy server and a farm of Go1, Stoch 4 and Stoch 5 on flat ground and a slope,\n"
       "  each through its own robot daemon, switching gaits and commands while they walk, with a\n"
       "  live status line and a closing table; (2) a picture of the robots walking; (3) N virtual\n"
-      "  robots at 50 Hz against the server. Plots and the picture go to DIR.\n"};
+      "  robots at 50 Hz against the server. Plots, the picture and index.html\n"
+      "  (the page of the run, for a browser) go to DIR.\n"};
   proto::DemoFlags flags;
   if (auto rc = cli::ParseVerbArgs(usage, args, nullptr, &flags)) return *rc;
   if (!(flags.farm_seconds() >= 4 && flags.farm_seconds() <= 600) || flags.serve_robots() < 1 ||

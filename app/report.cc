@@ -132,6 +132,8 @@ int RunReport(const std::vector<std::string>& args) {
       "  with SVG figures and the JSON of every table: velocity tracking (Fig. 3), all gaits,\n"
       "  gait transitions (Fig. 4), zero-shot, velocity interpolation, sampling cost against\n"
       "  quality, robustness (pushes, friction, mass; the farm under loss, delay, a restart).\n"
+      "  DIR/index.html is the same report as a static page for a browser. --sections a,b into a\n"
+      "  DIR that has a report.md replaces only those sections in it (the others are kept).\n"
       "  --quick is a short test of the command (1 seed, 5 s, Go1), not the figures; the full\n"
       "  report's time is in its report.md (docs/report/report.md).\n"};
   if (auto rc = cli::ParseVerbArgs(usage, args, nullptr, &flags)) return *rc;
