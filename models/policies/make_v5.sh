@@ -1,19 +1,20 @@
 #!/usr/bin/env bash
-# Regenerates the shipped policies of 2026-12-17 (models/policies/README.md): the v4 dataset,
-# default.model (DDPM), bc_baseline.model (BC, same data, network and steps) and
-# zero_shot_no_stoch4_trot.model (DDPM without the Stoch 4 trot cell).
-# Usage: models/policies/make_v4.sh [WORK_DIR]   (default: build/v4; about 1.2 GB of data there)
+# Regenerates the shipped v5 policies of 2026-12-17 (models/policies/README.md): the v4 dataset,
+# default.model (DDPM whose denoiser predicts the clean action, --schedule.prediction SAMPLE),
+# bc_baseline.model (BC, same data, network and steps) and zero_shot_no_stoch4_trot.model (the
+# default.model recipe without the Stoch 4 trot cell). 16,000 steps x 4,096 each.
+# Usage: models/policies/make_v5.sh [WORK_DIR]   (default: build/v4; about 0.6 GB of data there)
 # Every step is resumable: the dataset is appended to (collect skips what is there) and each
 # training run checkpoints every 1000 steps and resumes from its checkpoint when run again.
-# Measured on the 2-core machine, shared with other work (load 9-11): collection 636 s,
-# each training run 10-14 min at 34-63k samples/s.
+# Measured on the 2-core machine, shared with other work (load 7-11): collection 636 s,
+# each training run of 16,000 steps 20-30 min at 35-65k samples/s (BC faster).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 MORPHD="${MORPHD:-$ROOT/build/bin/morphd}"
 WORK="${1:-$ROOT/build/v4}"
 mkdir -p "$WORK"
 cd "$WORK"
-[ -x "$MORPHD" ] || { echo "make_v4.sh: $MORPHD not found: run ./morphd.sh build first" >&2; exit 2; }
+[ -x "$MORPHD" ] || { echo "make_v5.sh: $MORPHD not found: run ./morphd.sh build first" >&2; exit 2; }
 
 # Data: DART noise 0.02 rad on the executed actions and 5 % held ticks (the clean expert action
 # is the label); 0.3 of the sloped episodes descend, for the gaits whose expert walks down 15
@@ -32,7 +33,7 @@ train() {  # NAME STEPS [flags]
     --train.checkpoint "$name.ckpt" --train.checkpoint_every 1000 --train.log_every 500 \
     "${resume[@]}" "$@"
 }
-train default 8000
-train bc_baseline 8000 --bc
-train zero_shot_no_stoch4_trot 8000 --exclude stoch4:trot
-echo "make_v4.sh: models in $WORK; copy them to models/policies/ to ship them"
+train default 16000 --schedule.prediction SAMPLE
+train bc_baseline 16000 --bc
+train zero_shot_no_stoch4_trot 16000 --schedule.prediction SAMPLE --exclude stoch4:trot
+echo "make_v5.sh: models in $WORK; copy them to models/policies/ to ship them"
