@@ -13,6 +13,7 @@
 #include "proto/version.h"
 #include "sim/bridge/cli.h"
 #include "app/demo.h"
+#include "app/drill.h"
 #include "server/cli.h"
 #include "app/loadgen_cli.h"
 #include "sim/farm/farm_cli.h"
@@ -79,6 +80,7 @@ std::vector<Verb> AllVerbs() {
   for (auto& v : server::ServerVerbs()) verbs.push_back(std::move(v));
   for (auto& v : LoadgenVerbs()) verbs.push_back(std::move(v));
   for (auto& v : farm::FarmVerbs()) verbs.push_back(std::move(v));
+  for (auto& v : DrillVerbs()) verbs.push_back(std::move(v));
   for (auto& v : sim::SimVerbs()) verbs.push_back(std::move(v));
   for (auto& v : EvalVerbs()) verbs.push_back(std::move(v));
   for (auto& v : ReportVerbs()) verbs.push_back(std::move(v));

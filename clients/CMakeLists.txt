@@ -20,7 +20,7 @@ morphd_library(safety THIN
 # Robot backends (Go1 and Stoch 5 low-level UDP links), the client session with the policy
 # server, the 50 Hz daemon loop.
 morphd_library(robot_client THIN
-  SOURCES stoch5_wire.cc udp_socket.cc udp_link.cc session.cc robot_daemon.cc probe.cc
+  SOURCES stoch5_wire.cc udp_socket.cc udp_link.cc discovery.cc session.cc robot_daemon.cc probe.cc
   DEPS morphd::robot_wire morphd::safety morphd::proto morphd::tls Threads::Threads)
 
 # The daemon: `morphd-robot --config deploy/go1.txtpb`.

@@ -17,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "clients/discovery.h"
 #include "proto/logging.h"
 #include "proto/textproto.h"
 #include "proto/tls.h"
@@ -87,6 +88,18 @@ bool IsLoopbackHost(const std::string& host) {
   return host == "::1";
 }
 
+bool IsLoopbackAddress(const sockaddr_in& a) { return (ntohl(a.sin_addr.s_addr) >> 24) == 127; }
+
+// A name (e.g. a fleet name of a hosts_file) whose every address is on this machine.
+bool ResolvesToLoopbackOnly(const std::string& host, const std::string& hosts_file) {
+  try {
+    const auto all = ResolveAllIpv4(host, 1, hosts_file);
+    return std::all_of(all.begin(), all.end(), IsLoopbackAddress);
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 bool Retryable(proto::RefusalCode c) {
   return c == proto::REFUSAL_SERVER_FULL || c == proto::REFUSAL_SHUTTING_DOWN ||
          c == proto::REFUSAL_TIMEOUT;
@@ -148,11 +161,17 @@ ClientSession::ClientSession(const proto::SessionConfig& config,
     tls::Context::Client(config.tls());  // the files are readable and match (ConfigError if not)
   } else if (!config.insecure_no_tls()) {
     for (const auto& s : config.server())
-      if (!IsLoopbackHost(s.host()))
+      if (!IsLoopbackHost(s.host()) && !ResolvesToLoopbackOnly(s.host(), config.hosts_file()))
         throw ConfigError("session.server " + s.host() +
                           " is not on this machine and session.tls is not configured: give "
                           "session.tls.ca_file, cert_file and key_file (deploy/README.md, "
                           "\"Certificates\"), or session.insecure_no_tls for development");
+  }
+  robot_id_ = config.robot_id();
+  if (robot_id_.empty()) {
+    char host[256] = {0};
+    ::gethostname(host, sizeof host - 1);
+    robot_id_ = std::string(host) + "/" + robot.name();
   }
   hello_.set_protocol_version(wire::kProtocolVersion);
   hello_.set_client_name("morphd-robot " + robot.name());
@@ -190,41 +209,86 @@ SessionCounters ClientSession::counters() const {
   return counters_;
 }
 
-void ClientSession::ControlLoop() {
-  auto logger = log::Get("session");
-  const int n = config_.server_size();
-  int index = 0;
-  double backoff = config_.backoff_initial_s();
-  while (running_) {
-    server_index_ = index;
-    const bool opened = RunSession(index);
-    if (!running_) break;
-    if (opened) {
-      backoff = config_.backoff_initial_s();
-    } else {
-      // Sleep the back-off in small slices so that Stop() stays prompt.
-      const double until = MonotonicSeconds() + backoff;
-      while (running_ && MonotonicSeconds() < until)
-        std::this_thread::sleep_for(std::chrono::milliseconds(5));
-      backoff = std::min(2 * backoff, config_.backoff_max_s());
-    }
-    if (n > 1) {
-      index = (index + 1) % n;
-      std::lock_guard<std::mutex> lock(mu_);
-      ++counters_.failovers;
-      logger->info("trying server {} ({}:{}) next", index, config_.server(index).host(),
-                   config_.server(index).tcp_port());
-    }
-  }
-  server_index_ = -1;
+std::string ClientSession::server_address() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return server_address_;
 }
 
-bool ClientSession::RunSession(int index) {
-  const auto& ep = config_.server(index);
-  const std::string where = ep.host() + ":" + std::to_string(ep.tcp_port());
+std::vector<ClientSession::Candidate> ClientSession::Candidates() {
+  std::vector<Candidate> out;
+  for (int i = 0; i < config_.server_size(); ++i) {
+    const auto& ep = config_.server(i);
+    try {
+      auto addresses = ResolveAllIpv4(ep.host(), static_cast<uint16_t>(ep.tcp_port()),
+                                      config_.hosts_file());
+      if (config_.spread()) RendezvousOrder(robot_id_, &addresses);
+      for (const auto& a : addresses) out.push_back({i, a});
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(mu_);
+      const uint64_t k = ++counters_.connect_failures;
+      if (k <= 3 || k % 50 == 0)
+        log::Get("session")->warn("no session with {}:{}: {} (failure #{})", ep.host(),
+                                  ep.tcp_port(), e.what(), k);
+    }
+  }
+  return out;
+}
+
+void ClientSession::ControlLoop() {
+  auto logger = log::Get("session");
+  double backoff = config_.backoff_initial_s();
+  bool had_session = false;
+  sockaddr_in last{};  // where the last session ran: tried last on the next pass
+  while (running_) {
+    // One pass over every address, resolved afresh, starting after the one just left.
+    const std::vector<Candidate> c = Candidates();
+    size_t start = 0;
+    for (size_t i = 0; had_session && i < c.size(); ++i)
+      if (c[i].address.sin_addr.s_addr == last.sin_addr.s_addr &&
+          c[i].address.sin_port == last.sin_port)
+        start = i + 1;
+    bool opened = false;
+    for (size_t k = 0; k < c.size() && running_ && !opened; ++k) {
+      const Candidate& cand = c[(start + k) % c.size()];
+      const bool moved = had_session && (cand.address.sin_addr.s_addr != last.sin_addr.s_addr ||
+                                         cand.address.sin_port != last.sin_port);
+      server_index_ = cand.endpoint;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        server_address_ = FormatAddress(cand.address);
+      }
+      if (k > 0 || moved)
+        logger->info("trying server {} ({}:{} at {}) next", cand.endpoint,
+                     config_.server(cand.endpoint).host(), config_.server(cand.endpoint).tcp_port(),
+                     FormatAddress(cand.address));
+      opened = RunSession(cand, moved);  // returns when that session ends
+      if (opened) {
+        had_session = true;
+        last = cand.address;
+        backoff = config_.backoff_initial_s();
+      }
+    }
+    if (opened || !running_) continue;
+    // Nothing answered in a whole pass: wait the back-off, in small slices so that Stop()
+    // stays prompt.
+    const double until = MonotonicSeconds() + backoff;
+    while (running_ && MonotonicSeconds() < until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    backoff = std::min(2 * backoff, config_.backoff_max_s());
+  }
+  server_index_ = -1;
+  std::lock_guard<std::mutex> lock(mu_);
+  server_address_.clear();
+}
+
+bool ClientSession::RunSession(const Candidate& c, bool moved) {
+  const auto& ep = config_.server(c.endpoint);
+  const sockaddr_in tcp = c.address;
+  const std::string address = FormatAddress(tcp);
+  const std::string named = ep.host() + ":" + std::to_string(ep.tcp_port());
+  const std::string where = named == address ? named : named + " (" + address + ")";
   ControlStream cs;
-  sockaddr_in tcp{};
-  if (!Connect(index, where, &cs, &tcp)) return false;
+  if (!Connect(c, where, &cs)) return false;
   wire::FrameReader reader;
   proto::SessionInfo si;
   if (!AskForSession(where, &cs, &reader, &si)) {
@@ -239,6 +303,7 @@ bool ClientSession::RunSession(int index) {
     live_.udp.sin_port = htons(static_cast<uint16_t>(si.udp_port()));
     ++live_.generation;
     ++counters_.sessions;
+    if (moved) ++counters_.failovers;
   }
   unanswered_since_s_ = 0;
   active_ = true;
@@ -263,18 +328,19 @@ bool ClientSession::RunSession(int index) {
   return true;
 }
 
-bool ClientSession::Connect(int index, const std::string& where, ControlStream* cs,
-                            sockaddr_in* tcp) {
+bool ClientSession::Connect(const Candidate& c, const std::string& where, ControlStream* cs) {
   auto logger = log::Get("session");
-  const auto& ep = config_.server(index);
-  try {
-    *tcp = ResolveIpv4(ep.host(), static_cast<uint16_t>(ep.tcp_port()));
-  } catch (const std::exception& e) {
-    logger->warn("no session with {}: {}", where, e.what());
+  const auto& ep = config_.server(c.endpoint);
+  if (!tls_ && !config_.insecure_no_tls() && !IsLoopbackAddress(c.address)) {
+    // The name resolved beyond this machine since the config was checked: no plaintext key.
+    std::lock_guard<std::mutex> lock(mu_);
+    const uint64_t k = ++counters_.connect_failures;
+    if (k <= 3 || k % 50 == 0)
+      logger->error("no session with {}: not on this machine and session.tls is not configured", where);
     return false;
   }
   std::string err;
-  const int fd = ConnectTcp(*tcp, config_.connect_timeout_s(), &err);
+  const int fd = ConnectTcp(c.address, config_.connect_timeout_s(), &err);
   if (fd < 0) {
     std::lock_guard<std::mutex> lock(mu_);
     const uint64_t k = ++counters_.connect_failures;

@@ -20,6 +20,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "clients/udp_socket.h"
 #include "proto/client.pb.h"
@@ -71,7 +72,12 @@ class ClientSession {
   uint64_t last_sequence() const { return sequence_; }
 
   bool connected() const { return active_.load(); }
-  int server_index() const { return server_index_.load(); }  // -1 when none
+  // Index in SessionConfig.server of the endpoint in use (or being tried); -1 when none.
+  int server_index() const { return server_index_.load(); }
+  // "ip:port" of the server in use (or being tried), "" when none.
+  std::string server_address() const;
+  // This robot's id for the rendezvous ranking (SessionConfig.robot_id or its default).
+  const std::string& robot_id() const { return robot_id_; }
   uint64_t session_id() const;
   SessionCounters counters() const;
 
@@ -82,12 +88,21 @@ class ClientSession {
     sockaddr_in udp{};
     uint64_t generation = 0;
   };
+  // One address to try: endpoint `endpoint` of the config resolved to `address`.
+  struct Candidate {
+    int endpoint = 0;
+    sockaddr_in address{};
+  };
   void ControlLoop();
-  // Runs one session on server `index` until it ends; false if it never opened:
-  // Connect, AskForSession, then KeepSession until it ends.
-  bool RunSession(int index);
-  // TCP (and the TLS handshake) to server `index`; false (logged, counted) when it fails.
-  bool Connect(int index, const std::string& where, ControlStream* cs, sockaddr_in* tcp);
+  // Every configured endpoint resolved (clients/discovery.h), each name's addresses ranked for
+  // this robot; endpoints that do not resolve are logged and left out.
+  std::vector<Candidate> Candidates();
+  // Runs one session on `c` until it ends; false if it never opened: Connect, AskForSession,
+  // then KeepSession until it ends. `moved`: `c` is another server than the last session's
+  // (counted as a failover when it opens).
+  bool RunSession(const Candidate& c, bool moved);
+  // TCP (and the TLS handshake) to `c`; false (logged, counted) when it fails.
+  bool Connect(const Candidate& c, const std::string& where, ControlStream* cs);
   // Hello -> SessionInfo (checked: key, id, UDP port) or Refusal; false (logged) unless a
   // session opened.
   bool AskForSession(const std::string& where, ControlStream* cs, wire::FrameReader* reader,
@@ -96,6 +111,7 @@ class ClientSession {
   std::string KeepSession(ControlStream* cs, wire::FrameReader* reader, const proto::SessionInfo& si);
 
   proto::SessionConfig config_;
+  std::string robot_id_;
   bool tls_ = false;  // config_.tls is configured
   proto::Hello hello_;
   std::thread thread_;
@@ -107,6 +123,7 @@ class ClientSession {
   std::atomic<double> unanswered_since_s_{0};
   mutable std::mutex mu_;
   Live live_;                  // guarded by mu_
+  std::string server_address_;  // guarded by mu_
   SessionCounters counters_;   // guarded by mu_
   // Data plane state, owned by the Exchange thread.
   UdpSocket udp_;

@@ -55,6 +55,7 @@ struct FarmRobot {
   size_t segment = 0;
   bool command_set = false;  // the daemon has been told segment 0's command
   FarmLive* live = nullptr;  // RunFarm's live counts (may be null)
+  bool record_timeline = false;
 };
 
 // The 50 Hz log entry of this tick (the state the daemon reads now).
@@ -185,6 +186,18 @@ void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double inten
   const auto sc = r.session->counters();
   r.link->BeginTick(intended);
   r.daemon->Tick(wait_until, safety_now);
+  if (r.record_timeline) {
+    FarmTick t;
+    t.intended_s = intended;
+    t.answered = r.session->counters().answered > sc.answered;
+    if (t.answered) {
+      const auto it = r.link->pending_.find(r.link->last_key_);
+      t.answer_s = it != r.link->pending_.end() && it->second.answered ? it->second.answer_s
+                                                                   : MonotonicSeconds();
+    }
+    t.server = r.session->server_address();
+    r.report.timeline.push_back(std::move(t));
+  }
   Account(r, sc.answered, sc.sent, deadline_s, lockstep);
   // A resume: blending back to the policy after a crouch (not the blend-in after standing up).
   const auto state = r.daemon->safety().state();
@@ -273,6 +286,8 @@ std::vector<std::unique_ptr<FarmRobot>> MakeRobots(const proto::FarmConfig& c, c
         e->set_tcp_port(port);
       }
       if (pki) *dc.mutable_session()->mutable_tls() = pki->robots.at(index);
+      // Each robot its own id, so that a fleet name's replicas are shared out among them.
+      if (dc.session().robot_id().empty()) dc.mutable_session()->set_robot_id(r->report.name);
       r->daemon_config = dc;
       r->session = std::make_unique<clients::ClientSession>(dc.session(), desc);
       r->link = std::make_unique<FaultyLink>(&r->session->socket(), c.faults(), lockstep,
@@ -304,7 +319,7 @@ void OpenSessions(const std::vector<std::unique_ptr<FarmRobot>>& robots) {
 // sets the report's wall time and restart figures. Returns the restart's error ("" if none).
 std::string RunClocks(const std::vector<std::unique_ptr<FarmRobot>>& robots,
                       const proto::FarmConfig& c, bool lockstep, InProcessServer* srv,
-                      FarmReport* report) {
+                      const FarmHooks& hooks, FarmReport* report) {
   auto logger = log::Get("farm");
   std::atomic<bool> stop{false};
   const double t0 = MonotonicSeconds() + 0.05;
@@ -317,6 +332,19 @@ std::string RunClocks(const std::vector<std::unique_ptr<FarmRobot>>& robots,
       threads.emplace_back([p, &c, t0, &stop] { RunRealtimeWorld(*p, c, t0, stop); });
       threads.emplace_back([p, &c, t0, &stop] { RunRealtimeDaemon(*p, c, t0, stop); });
     }
+  }
+  std::atomic<bool> done{false};
+  std::thread during;
+  if (hooks.during_run) {
+    FarmRunning live;
+    live.t0 = t0;
+    live.done = &done;
+    live.servers = [&robots] {
+      std::vector<std::string> out;
+      for (const auto& r : robots) out.push_back(r->session->server_address());
+      return out;
+    };
+    during = std::thread([&hooks, live] { hooks.during_run(live); });
   }
   // The restart, on wall time into the run.
   std::string restart_error;
@@ -340,6 +368,8 @@ std::string RunClocks(const std::vector<std::unique_ptr<FarmRobot>>& robots,
   }
   for (auto& t : threads) t.join();
   report->wall_s = MonotonicSeconds() - t0;
+  done = true;
+  if (during.joinable()) during.join();
   return restart_error;
 }
 
@@ -371,6 +401,7 @@ void FinishRobot(FarmRobot* r, const proto::FarmConfig& c, bool lockstep) {
   rep.clamped_joints = s.clamped_joints;
   rep.rate_limited_joints = s.rate_limited_joints;
   rep.active_ticks = s.ticks_in[static_cast<int>(clients::SafetyState::kActive)];
+  rep.held_ticks = s.ticks_in[static_cast<int>(clients::SafetyState::kHold)];
   eval::MetricsOptions mo;
   mo.steady_after_s = c.steady_after_s();
   rep.metrics = eval::ComputeMetrics(rep.log, mo);
@@ -404,7 +435,7 @@ void AddToFarm(const FarmRobotReport& rep, FarmReport* report) {
 
 }  // namespace
 
-FarmReport RunFarm(const proto::FarmConfig& in, FarmLive* live) {
+FarmReport RunFarm(const proto::FarmConfig& in, FarmLive* live, const FarmHooks& hooks) {
   ValidateFarmConfig(in);
   const proto::FarmConfig c = Normalised(in);
   auto logger = log::Get("farm");
@@ -427,11 +458,14 @@ FarmReport RunFarm(const proto::FarmConfig& in, FarmLive* live) {
   uint32_t port = 0;
   const std::unique_ptr<InProcessServer> srv = StartServer(c, pki.get(), &report, &host, &port);
   const auto robots = MakeRobots(c, pki.get(), host, port, lockstep, period);
-  for (auto& r : robots) r->live = live;
+  for (auto& r : robots) {
+    r->live = live;
+    r->record_timeline = hooks.record_timeline;
+  }
   logger->info("farm: {} robots, {} clock, {:.1f} s, server {}", robots.size(), c.clock(),
                c.duration_s(), report.server);
   OpenSessions(robots);
-  const std::string restart_error = RunClocks(robots, c, lockstep, srv.get(), &report);
+  const std::string restart_error = RunClocks(robots, c, lockstep, srv.get(), hooks, &report);
   // Answers still in flight get a moment to arrive, then the sessions close.
   for (auto& r : robots) r->daemon->End();
   for (auto& r : robots) {

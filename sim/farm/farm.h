@@ -33,6 +33,7 @@
 #include <atomic>
 #include <cstdint>
 #include <mutex>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,16 @@
 namespace morphd::farm {
 
 using loadgen::LatencyHistogram;
+
+// One daemon tick, for drills (FarmHooks.record_timeline): when it was meant to start
+// (monotonic seconds), whether a usable answer came in time and when, and which server the
+// session was on ("ip:port", "" without one).
+struct FarmTick {
+  double intended_s = 0;
+  bool answered = false;
+  double answer_s = 0;
+  std::string server;
+};
 
 struct FarmRobotReport {
   std::string name;                  // "go1#0"
@@ -72,6 +83,8 @@ struct FarmRobotReport {
   uint64_t rejected_actions = 0;     // answers refused by safety (NaN/Inf, out of range)
   uint64_t clamped_joints = 0, rate_limited_joints = 0;
   uint64_t active_ticks = 0;         // ticks spent in kActive (the policy in charge)
+  uint64_t held_ticks = 0;           // ticks spent in kHold (last targets held, no answer)
+  std::vector<FarmTick> timeline;    // every tick, only with FarmHooks.record_timeline
   // Walking (sim/eval/metrics.h over the 50 Hz log; steady part only).
   eval::EpisodeMetrics metrics;
   int falls = 0;                     // times the world reported a fall (rising edges)
@@ -129,9 +142,25 @@ struct FarmLive {
   }
 };
 
+// What a caller sees of a running farm (FarmHooks.during_run), e.g. a drill that kills servers.
+struct FarmRunning {
+  double t0 = 0;  // monotonic seconds at which the robots' clocks started
+  // The server address each robot's session is on now ("ip:port", "" without one), in order.
+  std::function<std::vector<std::string>()> servers;
+  const std::atomic<bool>* done = nullptr;  // true once every robot's clock has run out
+};
+struct FarmHooks {
+  // Called on a thread of its own once the robots' clocks run; the farm waits for it to return
+  // before it ends the sessions.
+  std::function<void(const FarmRunning&)> during_run;
+  bool record_timeline = false;  // fill FarmRobotReport.timeline
+};
+
 // Runs the farm. Throws ConfigError naming the field for a bad config; std::runtime_error when
-// the in-process server cannot start. `live` (may be null) receives the counts as they happen.
-FarmReport RunFarm(const proto::FarmConfig& config, FarmLive* live = nullptr);
+// the in-process server cannot start. `live` (may be null) receives the counts as they happen;
+// `hooks` are for drills (app/drill.h).
+FarmReport RunFarm(const proto::FarmConfig& config, FarmLive* live = nullptr,
+                   const FarmHooks& hooks = {});
 
 // Checks `config` as RunFarm does (throws ConfigError), without running anything.
 void ValidateFarmConfig(const proto::FarmConfig& config);

@@ -42,3 +42,13 @@ set_tests_properties(cli.demo_short_page PROPERTIES FIXTURES_REQUIRED demo_short
 add_test(NAME cli.report_quick_page COMMAND app_page_check --gtest_filter=PageCheck.Report*)
 set_tests_properties(cli.report_quick_page PROPERTIES FIXTURES_REQUIRED "report_quick;report_quick_updated" SKIP_RETURN_CODE 77 TIMEOUT 400
                      ENVIRONMENT "MORPHD_REPORT_OUT=${CMAKE_CURRENT_BINARY_DIR}/report_quick;MORPHD_PAGE_CHECK_DIR=${CMAKE_CURRENT_BINARY_DIR}/page_check")
+# `morphd drill`, short: replicas killed, restarted, drained under three walking robots
+# (drill_short.sh says what it asserts). Real time on a shared machine: run alone.
+if(EXISTS ${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
+  add_test(NAME app.drill_short COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/drill_short.sh $<TARGET_FILE:morphd>)
+  set_tests_properties(app.drill_short PROPERTIES PASS_REGULAR_EXPRESSION "drill PASSED"
+                       TIMEOUT 120 RUN_SERIAL TRUE)
+  add_test(NAME app.drill_names_a_bad_flag COMMAND morphd drill --replicas 1)
+  set_tests_properties(app.drill_names_a_bad_flag PROPERTIES
+                       PASS_REGULAR_EXPRESSION "replicas must be in 2..16, got 1")
+endif()

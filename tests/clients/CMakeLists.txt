@@ -68,3 +68,8 @@ morphd_test(clients_real_server_test
   DEPS morphd::robot_client GTest::gtest_main)
 target_compile_definitions(clients_real_server_test PRIVATE MORPHD_BIN="$<TARGET_FILE:morphd>")
 add_dependencies(clients_real_server_test morphd)
+
+# Discovery: a name's every address, robots spread by rendezvous hash, failover at once.
+morphd_test(clients_discovery_test
+  SOURCES discovery_test.cc
+  DEPS morphd::robot_client GTest::gtest_main)

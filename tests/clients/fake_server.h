@@ -36,20 +36,21 @@ class FakeServer {
   FakeServer() = default;
   ~FakeServer() { Stop(); }
 
-  // Starts listening on 127.0.0.1 (ports chosen on the first start, kept on restarts).
+  // Starts listening on its host (127.0.0.1 unless set_host; ports chosen on the first start,
+  // kept on restarts).
   void Start() {
     if (running_) return;
     listen_fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
     const int one = 1;
     ::setsockopt(listen_fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-    sockaddr_in a = clients::ResolveIpv4("127.0.0.1", tcp_port_);
+    sockaddr_in a = clients::ResolveIpv4(host_, tcp_port_);
     if (::bind(listen_fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
         ::listen(listen_fd_, 8) != 0)
       throw std::runtime_error("fake server: cannot listen");
     socklen_t n = sizeof a;
     ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&a), &n);
     tcp_port_ = ntohs(a.sin_port);
-    udp_.Open("127.0.0.1", udp_port_);
+    udp_.Open(host_, udp_port_);
     udp_port_ = udp_.local_port();
     running_ = true;
     tcp_thread_ = std::thread([this] { TcpLoop(); });
@@ -69,11 +70,14 @@ class FakeServer {
     tcp_port_ = tcp;
     udp_port_ = udp;
   }
+  void set_host(const std::string& h) { host_ = h; }  // another loopback address (before Start)
   void set_mode(Mode m) { mode_ = m; }
   void set_delay_s(double s) { delay_s_ = s; }
   void set_credential(const std::string& c) { credential_ = c; }
   void set_action_value(float v) { action_value_ = v; }
   uint16_t tcp_port() const { return tcp_port_; }
+  uint16_t udp_port() const { return udp_port_; }
+  const std::string& host() const { return host_; }
   int sessions() const { return sessions_; }
   uint64_t observations() const { return observations_; }
   uint64_t answered() const { return answered_; }
@@ -196,6 +200,7 @@ class FakeServer {
   std::atomic<double> delay_s_{0.0};
   std::atomic<float> action_value_{0.0f};
   std::string credential_;  // "" = none asked (as the real server's default)
+  std::string host_ = "127.0.0.1";
   uint16_t tcp_port_ = 0, udp_port_ = 0;
   int listen_fd_ = -1;
   clients::UdpSocket udp_;
