@@ -256,6 +256,10 @@ void ClientSession::ControlLoop() {
       {
         std::lock_guard<std::mutex> lock(mu_);
         server_address_ = FormatAddress(cand.address);
+        // A session with a token keeps its observations going, to the replica tried now (the
+        // fleet's replicas share their UDP port), which can answer them before any Hello.
+        // Never back to the replica the session just left.
+        if (live_.orphan && live_.id != 0 && moved) live_.udp.sin_addr = cand.address.sin_addr;
       }
       if (k > 0 || moved)
         logger->info("trying server {} ({}:{} at {}) next", cand.endpoint,
@@ -279,6 +283,9 @@ void ClientSession::ControlLoop() {
   server_index_ = -1;
   std::lock_guard<std::mutex> lock(mu_);
   server_address_.clear();
+  live_.id = 0;
+  live_.orphan = false;
+  live_.token.clear();
 }
 
 bool ClientSession::RunSession(const Candidate& c, bool moved) {
@@ -301,6 +308,8 @@ bool ClientSession::RunSession(const Candidate& c, bool moved) {
     std::memcpy(live_.key.data(), si.session_key().data(), wire::kKeySize);
     live_.udp = tcp;
     live_.udp.sin_port = htons(static_cast<uint16_t>(si.udp_port()));
+    live_.token = si.session_token();
+    live_.orphan = false;
     ++live_.generation;
     ++counters_.sessions;
     if (moved) ++counters_.failovers;
@@ -319,7 +328,8 @@ bool ClientSession::RunSession(const Candidate& c, bool moved) {
   active_ = false;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    live_.id = 0;
+    if (running_ && !live_.token.empty()) live_.orphan = true;  // any replica may answer it
+    else live_.id = 0;
   }
   cs.Close();
   auto logger = log::Get("session");
@@ -483,6 +493,7 @@ std::optional<obs::Action> ClientSession::Exchange(const obs::PolicyInput& input
   for (float v : input.history) obs_.add_history(v);
   for (float v : input.command) obs_.add_command(v);
   for (float v : input.gait) obs_.add_gait(v);
+  if (!live.token.empty()) obs_.set_session_token(live.token);
   obs_.SerializeToString(&payload_);
   wire::SealDatagram(wire::DatagramKind::kObservation, live.id, live.key, payload_, &out_);
   if (!transport_->SendTo(live.udp, std::span<const uint8_t>(

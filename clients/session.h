@@ -87,6 +87,10 @@ class ClientSession {
     wire::SessionKey key{};
     sockaddr_in udp{};
     uint64_t generation = 0;
+    std::string token;     // SessionInfo.session_token ("" = none)
+    // The control session ended but the token lets any replica serve this one: observations
+    // go on, to the replica the control thread tries next, until a new session opens.
+    bool orphan = false;
   };
   // One address to try: endpoint `endpoint` of the config resolved to `address`.
   struct Candidate {

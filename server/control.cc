@@ -293,6 +293,19 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   s->robot_name = h.robot_name().substr(0, 64);
   s->deadline_ms = asked > 0 ? std::min(asked, deadline) : deadline;
   s->own_deadline = s->deadline_ms < deadline;
+  std::string token;
+  if (core_->fleet_secret) {  // the key derived from the token, so that any replica has it
+    TokenClaims c;
+    c.session_id = s->id;
+    c.expires_unix_s = UnixSeconds() + static_cast<uint64_t>(cfg.session_token_ttl_s());
+    c.deadline_ms = s->deadline_ms;
+    c.own_deadline = s->own_deadline;
+    c.profile = s->profile;
+    c.model_identity = policy->identity();
+    c.robot_name = s->robot_name;
+    token = core_->fleet_secret->Issue(c, &s->key);
+    s->model_identity = c.model_identity;
+  }
   if (!core_->sessions.Add(s, static_cast<size_t>(cfg.max_sessions()))) {
     Refuse(proto::REFUSAL_SERVER_FULL,
            "server full (" + std::to_string(cfg.max_sessions()) + " sessions)");
@@ -318,6 +331,7 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   info->set_heartbeat_interval_ms(static_cast<uint32_t>(cfg.heartbeat_interval_ms()));
   info->set_session_timeout_ms(static_cast<uint32_t>(cfg.session_timeout_ms()));
   info->set_server_time_us(NowUs());
+  if (!token.empty()) info->set_session_token(token);
   Queue(out);
   ArmTimer(cfg.session_timeout_ms());
   log::Get("server")->info("{} session opened ({} '{}', {}, {}, deadline {} ms)",

@@ -20,6 +20,7 @@
 #include "server/metrics.h"
 #include "server/scheduler.h"
 #include "server/session.h"
+#include "server/session_token.h"
 
 namespace morphd::server {
 
@@ -45,6 +46,8 @@ struct ServerCore {
   SessionTable sessions;
   std::unique_ptr<Scheduler> scheduler;
   uint16_t udp_port = 0;  // bound data-plane port, announced in SessionInfo
+  // ServeConfig.fleet_secret_file, loaded; null without one. Immutable after construction.
+  std::unique_ptr<const FleetSecret> fleet_secret;
   std::atomic<proto::ServerState> state{proto::SERVER_SERVING};
   std::atomic<bool> draining{false};   // shutting down: data plane answers SHUTTING_DOWN
   std::atomic<bool> admitting{true};   // false from Drain() on: Hellos are refused

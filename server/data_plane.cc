@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "proto/robot.h"
 #include "proto/wire.h"
 
 namespace morphd::server {
@@ -21,6 +22,80 @@ Intake Invalid(std::string detail) {
   return i;
 }
 
+Intake Refused(std::string detail) {
+  Intake i;
+  i.kind = Intake::Kind::kRefused;
+  i.detail = std::move(detail);
+  return i;
+}
+
+int64_t SteadyMs(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count();
+}
+
+// A session this replica does not know, from the token in its observation (see data_plane.h).
+// Returns the new session (added to the table) or why not.
+std::shared_ptr<Session> FromToken(std::span<const uint8_t> d, uint64_t id, const TokenIntake& t,
+                                   proto::Observation* obs, Request* req, Intake* why) {
+  obs->Clear();
+  const auto raw = d.subspan(wire::kHeaderSize, d.size() - wire::kHeaderSize - wire::kTagSize);
+  if (!obs->ParseFromArray(raw.data(), static_cast<int>(raw.size())) || !obs->has_session_token()) {
+    *why = Drop(DropReason::kUnknownSession);
+    return nullptr;
+  }
+  TokenClaims c;
+  wire::SessionKey key{};
+  const auto check = t.secret->Verify(obs->session_token(), t.now_unix_s, &c, &key);
+  if (check == FleetSecret::Check::kBadTag || check == FleetSecret::Check::kMalformed ||
+      c.session_id != id) {
+    *why = Drop(DropReason::kBadToken);
+    return nullptr;
+  }
+  std::string_view payload;
+  if (wire::OpenDatagram(d, key, &payload) != wire::DatagramError::kNone) {
+    *why = Drop(DropReason::kBadMac);
+    return nullptr;
+  }
+  // Authenticated: a robot holding a session the fleet issued.
+  auto s = std::make_shared<Session>();
+  s->id = c.session_id;
+  s->key = key;
+  s->profile = c.profile;
+  s->profile_vector = ProfileVector(c.profile);
+  s->robot_name = c.robot_name;
+  s->client_name = "token of " + (c.robot_name.empty() ? std::string("robot") : c.robot_name);
+  s->deadline_ms = c.deadline_ms;
+  s->own_deadline = c.own_deadline;
+  s->from_token = true;
+  s->expires_unix_s = c.expires_unix_s;
+  s->model_identity = c.model_identity;
+  req->session = s;
+  req->sequence = obs->sequence();
+  req->client_send_time_us = obs->client_send_time_us();
+  if (check == FleetSecret::Check::kExpired) {
+    *why = Refused("session token expired " + std::to_string(t.now_unix_s - c.expires_unix_s) +
+                   " s ago: open a new session (Hello)");
+    return nullptr;
+  }
+  const std::string here = t.scheduler->policy()->identity();
+  if (c.model_identity != here) {
+    *why = Refused("session opened on model '" + c.model_identity + "' but this replica serves '" +
+                   here + "': open a new session (Hello) to use it");
+    return nullptr;
+  }
+  if (!ValidateRobotProfile(c.profile).empty() || !(c.deadline_ms > 0)) {
+    *why = Refused("session token carries an invalid profile or deadline");
+    return nullptr;
+  }
+  if (!t.sessions->Add(s, t.max_sessions)) {
+    // Another datagram of the same session may have added it first: use that one.
+    if (auto existing = t.sessions->Find(id)) return existing;
+    *why = Refused("replica full (" + std::to_string(t.max_sessions) + " sessions): open a session elsewhere");
+    return nullptr;
+  }
+  return s;
+}
+
 template <typename R>
 std::string CheckField(const char* name, const R& field, int want) {
   if (field.size() != want)
@@ -35,14 +110,23 @@ std::string CheckField(const char* name, const R& field, int want) {
 }  // namespace
 
 Intake TakeDatagram(std::span<const uint8_t> d, const SessionTable& sessions,
-                    Clock::time_point received, proto::Observation* obs, Request* req) {
+                    Clock::time_point received, proto::Observation* obs, Request* req,
+                    const TokenIntake* tokens) {
   // Envelope
   wire::DatagramHeader h;
   if (auto e = wire::PeekDatagram(d, wire::DatagramKind::kObservation, &h);
       e != wire::DatagramError::kNone)
     return Drop(FromDatagramError(e));
   auto session = sessions.Find(h.session_id);
-  if (!session) return Drop(DropReason::kUnknownSession);
+  bool created = false;
+  if (!session) {
+    if (!tokens || !tokens->secret) return Drop(DropReason::kUnknownSession);
+    Intake why;
+    session = FromToken(d, h.session_id, *tokens, obs, req, &why);
+    if (!session) return why;
+    created = true;
+  }
+  if (session->from_token) session->last_seen_ms.store(SteadyMs(received), std::memory_order_relaxed);
   std::string_view payload;
   if (wire::OpenDatagram(d, session->key, &payload) != wire::DatagramError::kNone) {
     session->dropped.fetch_add(1, std::memory_order_relaxed);
@@ -87,6 +171,7 @@ Intake TakeDatagram(std::span<const uint8_t> d, const SessionTable& sessions,
                                  static_cast<int64_t>(session->deadline_ms * 1000.0));
   Intake ok;
   ok.kind = Intake::Kind::kRequest;
+  ok.from_token = created;
   return ok;
 }
 

@@ -83,6 +83,7 @@ const char* DropReasonName(DropReason r) {
     case DropReason::kReplay: return "replay";
     case DropReason::kStale: return "stale";
     case DropReason::kSendFailed: return "send_failed";
+    case DropReason::kBadToken: return "bad_token";
     case DropReason::kCount: break;
   }
   return "unknown";
@@ -173,6 +174,9 @@ std::string Metrics::Render() const {
   gauge("morphd_pending_connections", "Control connections that have not opened a session yet.",
         pending_connections.load());
   gauge("morphd_sessions", "Open sessions.", sessions.load());
+  gauge("morphd_token_sessions",
+        "Sessions served from a session token another replica issued (no control connection).",
+        token_sessions.load());
   gauge("morphd_in_flight_rows", "Rows in the batch now.", in_flight.load());
   gauge("morphd_queued_requests", "Requests waiting for a row.", queued.load());
   batch_rows.Render("morphd_batch_rows", "Rows per batched denoising pass.", &out);

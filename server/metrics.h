@@ -47,6 +47,7 @@ enum class DropReason : int {
   kReplay,
   kStale,
   kSendFailed,  // a reply that the socket refused (buffer full)
+  kBadToken,    // unknown session whose session token is missing, forged or malformed
   kCount
 };
 const char* DropReasonName(DropReason r);
@@ -73,6 +74,7 @@ class Metrics {
   std::atomic<int64_t> pending_connections{0};   // connections without a session yet (gauge)
   std::atomic<uint64_t> tls_failures{0};    // TLS handshakes that failed (bad or revoked certificate, ...)
   std::atomic<int64_t> sessions{0};         // open sessions (gauge)
+  std::atomic<int64_t> token_sessions{0};   // of the table: sessions made from tokens (gauge, 250 ms)
   std::atomic<int64_t> in_flight{0};        // rows in the batch (gauge)
   std::atomic<int64_t> queued{0};           // requests waiting for a row (gauge)
   Histogram batch_rows;      // rows per denoising pass
@@ -84,7 +86,7 @@ class Metrics {
   std::string Render() const;
 
  private:
-  static constexpr int kStatuses = 8;
+  static constexpr int kStatuses = 9;
   std::array<std::atomic<uint64_t>, kStatuses> replies_{};
   std::array<std::atomic<uint64_t>, static_cast<int>(DropReason::kCount)> drops_{};
 };

@@ -230,6 +230,10 @@ Server::Server(const proto::ServeConfig& config, std::shared_ptr<const models::P
   if (config.drain_timeout_ms() < 0 || config.drain_timeout_ms() > 600000)
     throw ConfigError("drain_timeout_ms must be in 0..600000, got " +
                       std::to_string(config.drain_timeout_ms()));
+  if (config.session_token_ttl_s() < 1)
+    throw ConfigError("session_token_ttl_s must be >= 1, got " + std::to_string(config.session_token_ttl_s()));
+  if (!config.fleet_secret_file().empty())
+    core_.fleet_secret = std::make_unique<const FleetSecret>(FleetSecret::Load(config.fleet_secret_file()));
   const auto addr = Address(config.bind_address());
   core_.plain_context = std::make_shared<asio::ssl::context>(asio::ssl::context::tls_server);
   if (tls::Configured(config.tls())) {
@@ -400,9 +404,27 @@ void Server::OnDatagram(size_t n) {
     core_.metrics.CountDrop(DropReason::kTooLong);
     return;
   }
+  TokenIntake tokens;
+  if (core_.fleet_secret) {
+    tokens.secret = core_.fleet_secret.get();
+    tokens.sessions = &core_.sessions;
+    tokens.max_sessions = static_cast<size_t>(core_.config.max_sessions());
+    tokens.scheduler = core_.scheduler.get();
+    tokens.now_unix_s = UnixSeconds();
+  }
   const Intake in = TakeDatagram(std::span<const uint8_t>(rx_buf_.data(), n), core_.sessions,
-                                 received, &rx_obs_, &rx_req_);
+                                 received, &rx_obs_, &rx_req_, core_.fleet_secret ? &tokens : nullptr);
+  if (in.from_token)
+    log::Get("server")->info("{} session served from its token (robot {}, model {}, opened by another replica)",
+                             log::SessionTag(rx_req_.session->id), rx_req_.session->robot_name,
+                             rx_req_.session->model_identity);
   switch (in.kind) {
+    case Intake::Kind::kRefused: {
+      const proto::Action a = ErrorAnswer(rx_req_, proto::ACTION_SESSION_REFUSED, in.detail);
+      core_.metrics.CountReply(a.status());
+      SendAction(*rx_req_.session, rx_from_, a);
+      break;
+    }
     case Intake::Kind::kDrop:
       core_.metrics.CountDrop(in.drop);
       break;
@@ -454,6 +476,23 @@ void Server::WatchLoad() {
   load_timer_.async_wait([this](const std::error_code& ec) {
     if (ec || core_.draining.load()) return;
     bool shed = false, degraded = false;
+    // Sessions made from tokens end when idle for session_timeout_ms or at their expiry.
+    const int64_t now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                               Clock::now().time_since_epoch()).count();
+    const uint64_t now_unix = UnixSeconds();
+    int64_t from_tokens = 0;
+    for (const auto& s : core_.sessions.All()) {
+      if (!s->from_token) continue;
+      if (now_ms - s->last_seen_ms.load(std::memory_order_relaxed) > core_.config.session_timeout_ms() ||
+          now_unix >= s->expires_unix_s) {
+        core_.sessions.Remove(s->id);
+        log::Get("server")->info("{} token session ended ({})", log::SessionTag(s->id),
+                                 now_unix >= s->expires_unix_s ? "token expired" : "idle");
+      } else {
+        ++from_tokens;
+      }
+    }
+    core_.metrics.token_sessions.store(from_tokens);
     for (const auto& s : core_.sessions.All()) {
       const uint64_t sh = s->shed.load(std::memory_order_relaxed);
       const uint64_t dg = s->degraded.load(std::memory_order_relaxed);
@@ -566,10 +605,18 @@ size_t Server::Drain(std::chrono::milliseconds timeout) {
     notice.mutable_notice()->set_message("server draining: move to another server");
     core_.Broadcast(notice);
     const auto end = Clock::now() + timeout;
-    while (Clock::now() < end && core_.sessions.size() > 0)
+    // Sessions with a control connection; those served from tokens have none to tell and
+    // their robots' sessions live elsewhere: they are answered until the shutdown.
+    auto with_connection = [this] {
+      size_t n = 0;
+      for (const auto& s : core_.sessions.All()) n += s->from_token ? 0 : 1;
+      return n;
+    };
+    while (Clock::now() < end && with_connection() > 0)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  const size_t left = core_.sessions.size();
+  size_t left = 0;
+  for (const auto& s : core_.sessions.All()) left += s->from_token ? 0 : 1;
   if (left > 0) logger->warn("drain: {} sessions still open after {} ms, saying goodbye", left,
                              timeout.count());
   Shutdown();

@@ -51,6 +51,12 @@ struct Session {
   // True when the robot asked for less than the server's deadline: its misses are its own
   // and never move the server state that every robot is told (Server::WatchLoad).
   bool own_deadline = false;
+  // Made by this replica from a session token another replica issued (no control connection):
+  // ended when idle for session_timeout_ms or at the token's expiry (Server::WatchLoad).
+  bool from_token = false;
+  uint64_t expires_unix_s = 0;
+  std::string model_identity;  // from the token: the model the session was opened on
+  std::atomic<int64_t> last_seen_ms{0};  // steady clock, of the last datagram (token sessions)
 
   // Replay window, under its mutex (UDP threads).
   SequenceCheck CheckSequence(uint64_t sequence) {

@@ -73,3 +73,8 @@ add_dependencies(clients_real_server_test morphd)
 morphd_test(clients_discovery_test
   SOURCES discovery_test.cc
   DEPS morphd::robot_client GTest::gtest_main)
+
+# A session answered from its token by a replica that never answered its Hello (real servers).
+morphd_test(clients_fleet_token_test
+  SOURCES fleet_token_test.cc
+  DEPS morphd::robot_client morphd::server GTest::gtest_main)

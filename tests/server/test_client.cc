@@ -174,6 +174,12 @@ std::string TestClient::Seal(const proto::Observation& o) const {
   return d;
 }
 
+void TestClient::RetargetUdp(uint16_t udp_port) {
+  if (udp_ < 0) udp_ = ::socket(AF_INET, SOCK_DGRAM, 0);
+  const sockaddr_in a = Loopback(udp_port);
+  ::connect(udp_, reinterpret_cast<const sockaddr*>(&a), sizeof a);
+}
+
 void TestClient::SendDatagram(const std::string& bytes) { ::send(udp_, bytes.data(), bytes.size(), 0); }
 
 void TestClient::SendObservation(const proto::Observation& o) { SendDatagram(Seal(o)); }

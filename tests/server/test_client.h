@@ -44,6 +44,14 @@ class TestClient {
   // The next Action that authenticates, or nullopt on timeout.
   std::optional<proto::Action> ReadAction(int timeout_ms = 2000);
   std::string Seal(const proto::Observation& o) const;
+  // Sends datagrams to `udp_port` on 127.0.0.1 from now on (opening the socket if needed): a
+  // replica other than the one that answered the Hello.
+  void RetargetUdp(uint16_t udp_port);
+  // Seals and reads as session `id` with `key` (one this client did not open itself).
+  void AdoptSession(uint64_t id, const wire::SessionKey& key) {
+    session_id_ = id;
+    key_ = key;
+  }
 
   uint64_t session_id() const { return session_id_; }
   const wire::SessionKey& key() const { return key_; }
