@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -117,6 +118,7 @@ class Fleet {
                                      "--udp_port=" + std::to_string(c_.tcp_port() + 1),
                                      "--metrics_port=" + std::to_string(c_.tcp_port() + 2),
                                      "--log.level=info"};
+    if (c_.fleet_secret()) args.push_back("--fleet_secret_file=" + dir_ + "/fleet-secret");
     if (!c_.farm().daemon().session().credential().empty())
       args.push_back("--credential=" + c_.farm().daemon().session().credential());
     std::istringstream extra(c_.server_args());
@@ -335,6 +337,17 @@ proto::DrillResult RunDrill(const proto::DrillConfig& in) {
   } remove_dir{dir};
 
   Fleet fleet(c, ServerBinary(c), dir);
+  if (c.fleet_secret()) {  // 48 random bytes as hex: the replicas' shared secret for this run
+    std::random_device rd;
+    std::string hex;
+    for (int i = 0; i < 48; ++i) {
+      char b[3];
+      std::snprintf(b, sizeof b, "%02x", static_cast<unsigned>(rd() & 0xff));
+      hex += b;
+    }
+    std::ofstream(dir + "/fleet-secret") << hex << "\n";
+    fs::permissions(dir + "/fleet-secret", fs::perms::owner_read | fs::perms::owner_write);
+  }
   // The fleet's name, as a headless Service would answer it: every replica's address.
   const std::string hosts = dir + "/hosts";
   {
@@ -396,6 +409,7 @@ proto::DrillResult RunDrill(const proto::DrillConfig& in) {
   out.set_fleet_name(c.fleet_name());
   out.set_duration_s(c.duration_s());
   out.set_failover_bound_s(c.failover_bound_s());
+  out.set_fleet_secret(c.fleet_secret());
   auto fail = [&out](const std::string& why) { out.add_failures(why); };
   if (!event_error.empty()) fail("drill events: " + event_error);
   const double period = 1.0 / fc.daemon().control_hz();
@@ -470,9 +484,11 @@ proto::DrillResult RunDrill(const proto::DrillConfig& in) {
 std::string DrillSummary(const proto::DrillResult& r) {
   std::string s;
   char line[512];
-  std::snprintf(line, sizeof line, "drill: %d replicas behind '%s', %zu robots, %.0f s; load %s; world lag p99 %.1f ms\n",
-                r.replicas(), r.fleet_name().c_str(), static_cast<size_t>(r.robots_size()), r.duration_s(),
-                r.load().c_str(), r.world_lag_p99_ms());
+  std::snprintf(line, sizeof line,
+                "drill: %d replicas behind '%s' (%s), %zu robots, %.0f s; load %s; world lag p99 %.1f ms\n",
+                r.replicas(), r.fleet_name().c_str(),
+                r.fleet_secret() ? "fleet secret: any replica answers a session" : "no fleet secret: sessions stay in their replica",
+                static_cast<size_t>(r.robots_size()), r.duration_s(), r.load().c_str(), r.world_lag_p99_ms());
   s += line;
   s += "\nevent    replica                at_s  robots_on  took_s  robot       from -> to                          failover_s  unanswered\n";
   for (const auto& e : r.events()) {

@@ -43,7 +43,7 @@ spec:
         - name: morphd
           image: morphd-server:latest   # deploy/Containerfile
           imagePullPolicy: IfNotPresent
-          args: ["serve", "--config", "/etc/morphd/server.txtpb"]
+          args: ["--config", "/etc/morphd/server.txtpb"]   # morphd-server (deploy/Containerfile)
           ports:
             - name: control
               containerPort: 7800

@@ -109,7 +109,7 @@ def main():
         v = vols.get(m['name'], {})
         check(v.get('configMap', {}).get('name') == cm['metadata']['name'] and m.get('subPath') == 'server.txtpb',
               f'--config {arg_conf} is not the ConfigMap {cm["metadata"]["name"]} server.txtpb')
-    for f in ('ca_file', 'cert_file', 'key_file', 'crl_file'):
+    for f in ('ca_file', 'cert_file', 'key_file', 'crl_file', 'fleet_secret_file'):
         mm = re.search(f + r'\s*:\s*"([^"]*)"', conf)
         if mm and mm.group(1):
             d, base = os.path.split(mm.group(1))
@@ -117,6 +117,16 @@ def main():
             ok = mt is not None and vols.get(mt['name'], {}).get('secret', {}).get('secretName') == \
                 secret['metadata']['name'] and base in secret.get('stringData', secret.get('data', {}))
             check(ok, f'tls.{f} {mm.group(1)} is not a key of the mounted Secret {secret["metadata"]["name"]}')
+
+    # The image runs morphd-server (deploy/Containerfile), which takes serve's flags, not a verb
+    with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'deploy', 'Containerfile')) as f:
+        cf = f.read()
+    ep = re.search(r'ENTRYPOINT \["([^"]+)"\]', cf)
+    if check(ep is not None, 'deploy/Containerfile has no ENTRYPOINT'):
+        check(ep.group(1).endswith('/morphd-server') and '--target morphd-server' in cf,
+              f'deploy/Containerfile does not build and run morphd-server (ENTRYPOINT {ep.group(1)})')
+        check(bool(c.get('args')) and c['args'][0].startswith('--'),
+              f'container args {c.get("args")} must be morphd-server flags (no verb)')
 
     # Drain within the grace period (plus 1.5 s of goodbyes)
     grace = pod['spec'].get('terminationGracePeriodSeconds', 30)
