@@ -299,8 +299,9 @@ proto::DrillEventRobot SeeEvent(const farm::FarmRobotReport& r, const std::strin
   const auto& tl = r.timeline;
   size_t before = tl.size();
   for (size_t i = 0; i < tl.size() && tl[i].intended_s < at; ++i) before = i;
-  out.set_from(before < tl.size() ? tl[before].server : "");
-  out.set_on_target(before < tl.size() && tl[before].server == target);
+  // The last tick that began before the signal began on the target: the robot was on it.
+  out.set_from(before < tl.size() ? tl[before].server_at_start : "");
+  out.set_on_target(before < tl.size() && tl[before].server_at_start == target);
   *out.mutable_failover_s() = json::Null();
   if (!out.on_target()) return out;
   // Ticks whose answer was due after the signal, until the first answer from another replica.

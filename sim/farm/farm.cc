@@ -185,9 +185,11 @@ void DaemonTick(FarmRobot& r, double wait_until, double safety_now, double inten
                 double deadline_s, bool lockstep) {
   const auto sc = r.session->counters();
   r.link->BeginTick(intended);
+  const std::string server_at_start = r.record_timeline ? r.session->server_address() : "";
   r.daemon->Tick(wait_until, safety_now);
   if (r.record_timeline) {
     FarmTick t;
+    t.server_at_start = server_at_start;
     t.intended_s = intended;
     t.answered = r.session->counters().answered > sc.answered;
     if (t.answered) {

@@ -48,12 +48,14 @@ using loadgen::LatencyHistogram;
 
 // One daemon tick, for drills (FarmHooks.record_timeline): when it was meant to start
 // (monotonic seconds), whether a usable answer came in time and when, and which server the
-// session was on ("ip:port", "" without one).
+// session was on ("ip:port", "" without one) when the tick began and when it ended (a failover
+// inside the tick changes it).
 struct FarmTick {
   double intended_s = 0;
   bool answered = false;
   double answer_s = 0;
-  std::string server;
+  std::string server_at_start;
+  std::string server;  // at the end: the one that answered, if one did
 };
 
 struct FarmRobotReport {
