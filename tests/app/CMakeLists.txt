@@ -11,7 +11,9 @@ morphd_test(app_report_test
 # episodes, one robot in most sections), then what it wrote is checked (output_check_test.cc).
 add_test(NAME cli.report_quick
          COMMAND morphd report --quick --out ${CMAKE_CURRENT_BINARY_DIR}/report_quick)
-set_tests_properties(cli.report_quick PROPERTIES FIXTURES_SETUP report_quick TIMEOUT 600
+# Its time: about 135 s at load 7 on 2 cores, 490 s in the full suite (-j2) at load 10-13; the
+# limit is a hang guard above that.
+set_tests_properties(cli.report_quick PROPERTIES FIXTURES_SETUP report_quick TIMEOUT 900
                      PASS_REGULAR_EXPRESSION "wrote [^\n]*report.md and [0-9]+ more files")
 # The demo's output: ctest's cli.demo_short (tests/CMakeLists.txt) writes it.
 add_executable(app_output_check output_check_test.cc)
