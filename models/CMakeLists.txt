@@ -3,7 +3,7 @@
 #
 # Instruction set: one binary for every x86-64 CPU. The compute kernels (inference and
 # training, models/kernels.h) are compiled three times, each copy in its own translation unit
-# with its own flags (kernels_generic.cc: none, kernels_avx2.cc: AVX2+FMA, kernels_avx512.cc:
+# with its own flags (kernels_generic.cc: none, kernels_avx2.cc: AVX2+FMA+F16C, kernels_avx512.cc:
 # AVX-512 F/VL/BW/DQ); models/kernels.cc picks one at start-up from CPUID (MORPHD_KERNEL
 # forces one). The flags are PRIVATE to those three files: every other file of the program,
 # models/ included, is compiled for the plain target, so no Eigen or standard-library code
@@ -18,7 +18,7 @@ option(MORPHD_X86_KERNELS "Compile the AVX2 and AVX-512 kernel sets (x86-64 only
 set(MORPHD_KERNEL_SOURCES kernels_generic.cc)
 if(MORPHD_X86_KERNELS)
   list(APPEND MORPHD_KERNEL_SOURCES kernels_avx2.cc kernels_avx512.cc)
-  set_source_files_properties(kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-mf16c")
   set_source_files_properties(kernels_avx512.cc PROPERTIES COMPILE_OPTIONS
     "-mavx512f;-mavx512vl;-mavx512bw;-mavx512dq;-mavx2;-mfma;-Wno-maybe-uninitialized")
 endif()

@@ -150,6 +150,15 @@ int RunPolicyBench(const std::vector<std::string>& args) {
   const double t_ref = TimePerCall(
       [&] { SampleReference(*policy, inputs[0], SampleOptions{SamplerKind::kDdpm, K, 0.f, ++seed}, out); },
       min_s, reps);
+  // The same policy with its hidden layers held in fp32 (models/policy.h HiddenWeights).
+  auto policy32 = Policy::CreateRandom(arch, 1, LoadOptions{HiddenWeights::kFp32});
+  Workspace ws32(*policy32, 1, 1);
+  const double t_32 = TimePerCall(
+      [&] { Sample(*policy32, ws32, inputs[0], SampleOptions{SamplerKind::kDdpm, K, 0.f, ++seed}, out); },
+      min_s, reps);
+  const double t_32_ddim = TimePerCall(
+      [&] { Sample(*policy32, ws32, inputs[0], SampleOptions{SamplerKind::kDdim, 10, 0.f, ++seed}, out); },
+      min_s, reps);
   GemmBound g1(L, K, 1, false);
   const double t_gemv = TimePerCall([&] { g1.Run(); }, min_s, reps);
   j += "  \"single_action_b1\": {\"ours_ms\": " + Num(t_ours * 1e3) + ", \"reference_ms\": " +
@@ -157,9 +166,14 @@ int RunPolicyBench(const std::vector<std::string>& args) {
        ", \"speedup_vs_reference\": " + Num(t_ref / t_ours) + ", \"ratio_vs_eigen_products\": " +
        Num(t_gemv / t_ours) + ", \"ours_gflops\": " + Num(flops_action / t_ours / 1e9) +
        ", \"eigen_gflops\": " + Num(flops_action / t_gemv / 1e9) + ", \"ddim10_ms\": " +
-       Num(t_ddim * 1e3) + "},\n";
-  std::fprintf(stderr, "B=1: ours %.3f ms, reference %.3f ms, Eigen products %.3f ms\n",
-               t_ours * 1e3, t_ref * 1e3, t_gemv * 1e3);
+       Num(t_ddim * 1e3) + ", \"hidden_weights\": \"" +
+       (policy->hidden_weights() == HiddenWeights::kFp16 ? "fp16" : "fp32") +
+       "\", \"fp32_hidden_ms\": " + Num(t_32 * 1e3) + ", \"fp32_hidden_ddim10_ms\": " +
+       Num(t_32_ddim * 1e3) + "},\n";
+  std::fprintf(stderr,
+               "B=1: ours %.3f ms (DDIM-10 %.3f; hidden layers fp32: %.3f, DDIM-10 %.3f), "
+               "reference %.3f ms, Eigen products %.3f ms\n",
+               t_ours * 1e3, t_ddim * 1e3, t_32 * 1e3, t_32_ddim * 1e3, t_ref * 1e3, t_gemv * 1e3);
 
   // --- Batched throughput, one thread (and two at the largest batch).
   Workspace ws(*policy, max_b, 1);

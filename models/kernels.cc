@@ -1,7 +1,9 @@
 #include "models/kernels.h"
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 
 namespace morphd::models::kernels {
 
@@ -18,7 +20,9 @@ bool CpuRuns(const std::string& name) {
   if (name == "generic") return true;
 #if MORPHD_X86_KERNELS
   __builtin_cpu_init();
-  if (name == "avx2") return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (name == "avx2")
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+           __builtin_cpu_supports("f16c");
   if (name == "avx512")
     return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
            __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
@@ -101,6 +105,58 @@ void PackWeights(const float* W, int out, int in, int ldw, float* packed) {
         const int j = p * kPanel + c;
         packed[(static_cast<size_t>(p) * in + k) * kPanel + c] =
             j < out ? W[static_cast<size_t>(j) * ldw + k] : 0.f;
+      }
+}
+
+uint16_t FloatToHalf(float f) {
+  uint32_t x;
+  std::memcpy(&x, &f, sizeof x);
+  const uint16_t sign = static_cast<uint16_t>((x >> 16) & 0x8000u);
+  x &= 0x7fffffffu;
+  if (x > 0x7f800000u) return sign | 0x7e00u;                  // NaN (quiet)
+  if (x >= 0x477ff000u) return sign | 0x7c00u;                 // >= 65520 (or inf): infinity
+  if (x < 0x38800000u) {                                       // below 2^-14: subnormal half
+    float a;
+    std::memcpy(&a, &x, sizeof a);
+    // a * 2^24 is exact; nearbyint rounds to nearest even (the default rounding mode). 1024
+    // (a rounds up to 2^-14) is the smallest normal half's encoding, as it should be.
+    return sign | static_cast<uint16_t>(std::nearbyint(a * 16777216.f));
+  }
+  // Normal: round the 23-bit mantissa to 10 bits (nearest even; a carry bumps the exponent),
+  // then rebias the exponent from 127 to 15.
+  x += 0xfffu + ((x >> 13) & 1u);
+  x -= 112u << 23;
+  return sign | static_cast<uint16_t>(x >> 13);
+}
+
+float HalfToFloat(uint16_t h) {
+  const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
+  const uint32_t e = (h >> 10) & 0x1fu, m = h & 0x3ffu;
+  uint32_t bits;
+  if (e == 0) {
+    float v = static_cast<float>(m) * (1.f / 16777216.f);  // subnormal: m * 2^-24, exact
+    std::memcpy(&bits, &v, sizeof bits);
+  } else if (e == 31) {
+    bits = 0x7f800000u | (m << 13);
+  } else {
+    bits = ((e + 112u) << 23) | (m << 13);
+  }
+  bits |= sign;
+  float f;
+  std::memcpy(&f, &bits, sizeof f);
+  return f;
+}
+
+bool HalfFits(float x) { return std::isfinite(x) && std::abs(x) < 65520.f; }
+
+void PackWeightsHalf(const float* W, int out, int in, int ldw, uint16_t* packed) {
+  const int np = PaddedOut(out) / kPanel;
+  for (int p = 0; p < np; ++p)
+    for (int k = 0; k < in; ++k)
+      for (int c = 0; c < kPanel; ++c) {
+        const int j = p * kPanel + c;
+        packed[(static_cast<size_t>(p) * in + k) * kPanel + c] =
+            j < out ? FloatToHalf(W[static_cast<size_t>(j) * ldw + k]) : uint16_t{0};
       }
 }
 

@@ -12,11 +12,15 @@
 // Layouts: activations are row-major, one sample per row (rows x features, leading dim ld).
 // Weights are packed in panels of kPanel output columns: panel p holds, for every input k,
 // the kPanel floats W[p*kPanel .. p*kPanel+kPanel-1][k], contiguous and 64-byte aligned. The
-// packing is the same for every kernel set.
+// packing is the same for every kernel set. A layer may also be packed in IEEE half precision
+// (binary16, same panel layout, 2 bytes a weight): dense_half widens each weight to fp32
+// exactly (F16C / AVX-512 vcvtph2ps) and computes like dense on those values, fp32 throughout;
+// so dense_half on PackWeightsHalf(W) equals dense on PackWeights(HalfRound(W)).
 // Pure functions on caller memory; no allocation; thread-safe on disjoint outputs.
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -31,6 +35,16 @@ inline size_t PackedSize(int out, int in) { return static_cast<size_t>(PaddedOut
 // W: out x in, row-major (PyTorch Linear layout), leading dim ldw (>= in). Zero-pads the
 // output columns past `out`.
 void PackWeights(const float* W, int out, int in, int ldw, float* packed);
+// The same layout in IEEE half (FloatToHalf of each weight); PackedSize(out, in) halves.
+void PackWeightsHalf(const float* W, int out, int in, int ldw, uint16_t* packed);
+
+// IEEE binary16 <-> float, portable: round to nearest even (subnormals kept; |x| >= 65520
+// gives infinity, NaN stays NaN), and the exact widening. HalfRound(x) = the nearest half as
+// a float. HalfFits(x): x is finite and rounds to a finite half (|x| < 65520).
+uint16_t FloatToHalf(float x);
+float HalfToFloat(uint16_t h);
+inline float HalfRound(float x) { return HalfToFloat(FloatToHalf(x)); }
+bool HalfFits(float x);
 
 // One training batch (or chunk of one) in normalised units: column-major arrays, one sample
 // per column, columns contiguous (models/network.h BatchView).
@@ -70,6 +84,11 @@ struct KernelSet {
   // bias and add may be null; outp = PaddedOut(out). elu: apply ELU (alpha 1).
   void (*dense)(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
                 const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu);
+  // dense on half-precision packed weights (PackWeightsHalf); null in a set without F16C
+  // (generic). Same arguments and summation order as dense.
+  void (*dense_half)(const float* X, int ldx, int rows, int in, const uint16_t* Wh, int outp,
+                     const float* bias, const float* add, int ldadd, float* Y, int ldy,
+                     bool elu);
   // ELU in place on n floats (the same approximation as dense's: |error| < 2e-7 abs).
   void (*elu_in_place)(float* x, int n);
   // A new training network for the shape (caller owns it).
@@ -96,6 +115,12 @@ std::vector<std::string> CompiledNames();
 inline void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
                   const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
   Active().dense(X, ldx, rows, in, Wp, outp, bias, add, ldadd, Y, ldy, elu);
+}
+inline bool HasDenseHalf() { return Active().dense_half != nullptr; }
+inline void DenseHalf(const float* X, int ldx, int rows, int in, const uint16_t* Wh, int outp,
+                      const float* bias, const float* add, int ldadd, float* Y, int ldy,
+                      bool elu) {
+  Active().dense_half(X, ldx, rows, in, Wh, outp, bias, add, ldadd, Y, ldy, elu);
 }
 inline void EluInPlace(float* x, int n) { Active().elu_in_place(x, n); }
 inline int VectorWidth() { return Active().vector_floats; }

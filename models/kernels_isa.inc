@@ -21,10 +21,14 @@
 #endif
 #define Eigen MORPHD_PASTE(eigen_, MORPHD_ISA_NS)
 
+#include <cstdint>
 #include <cstring>
 
 #include "models/kernels.h"
 #include "models/network.h"
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
 
 namespace morphd::models::kernels::MORPHD_ISA_NS {
 namespace {
@@ -44,6 +48,20 @@ typedef float vfu __attribute__((vector_size(kVW * 4), aligned(4), may_alias));
 typedef int vi __attribute__((vector_size(kVW * 4)));
 
 inline vf LoadU(const float* p) { return *reinterpret_cast<const vfu*>(p); }
+
+// One vector of packed weights: fp32 as stored, or IEEE half widened to fp32 (exact).
+inline vf LoadW(const float* p) { return *reinterpret_cast<const vf*>(p); }
+#if defined(__AVX512F__)
+inline vf LoadW(const uint16_t* p) {
+  const __m256i h = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+  return reinterpret_cast<vf>(_mm512_cvtph_ps(h));
+}
+#elif defined(__F16C__) && defined(__AVX__)
+inline vf LoadW(const uint16_t* p) {
+  const __m128i h = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+  return reinterpret_cast<vf>(_mm256_cvtph_ps(h));
+}
+#endif  // else: no F16C, this set has no half-weight kernel (KernelSet::dense_half null)
 inline void StoreU(float* p, vf v) { *reinterpret_cast<vfu*>(p) = v; }
 inline vf Splat(float s) { return vf{} + s; }
 
@@ -71,8 +89,8 @@ inline vf ExpM1Neg(vf x) {
 inline vf Elu(vf x) { return x > Splat(0.f) ? x : ExpM1Neg(x); }
 
 // R rows x NP panels of the output.
-template <int R, int NP>
-inline void Tile(const float* __restrict X, int ldx, int in, const float* __restrict Wp,
+template <int R, int NP, typename T>
+inline void Tile(const float* __restrict X, int ldx, int in, const T* __restrict Wp,
                  size_t pstride, int j0, const float* bias, const float* add, int ldadd,
                  float* __restrict Y, int ldy, bool elu) {
   constexpr int NV = NP * kVpp;
@@ -83,7 +101,7 @@ inline void Tile(const float* __restrict X, int ldx, int in, const float* __rest
     vf w[NV];
     for (int p = 0; p < NP; ++p)
       for (int v = 0; v < kVpp; ++v)
-        w[p * kVpp + v] = *reinterpret_cast<const vf*>(Wp + p * pstride + k * kPanel + v * kVW);
+        w[p * kVpp + v] = LoadW(Wp + p * pstride + k * kPanel + v * kVW);
     for (int r = 0; r < R; ++r) {
       const vf xs = Splat(X[r * ldx + k]);
       for (int i = 0; i < NV; ++i) acc[r][i] += xs * w[i];
@@ -100,8 +118,8 @@ inline void Tile(const float* __restrict X, int ldx, int in, const float* __rest
     }
 }
 
-template <int R, int NP>
-inline void RowBlock(const float* X, int ldx, int in, const float* Wp, int np, const float* bias,
+template <int R, int NP, typename T>
+inline void RowBlock(const float* X, int ldx, int in, const T* Wp, int np, const float* bias,
                      const float* add, int ldadd, float* Y, int ldy, bool elu) {
   const size_t pstride = static_cast<size_t>(in) * kPanel;
   int p = 0;
@@ -115,8 +133,9 @@ inline void RowBlock(const float* X, int ldx, int in, const float* Wp, int np, c
 constexpr int Np(int acc_per_row) { return acc_per_row / kVpp > 0 ? acc_per_row / kVpp : 1; }
 
 
-void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
-           const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
+template <typename T>
+void DenseT(const float* X, int ldx, int rows, int in, const T* Wp, int outp,
+            const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
   const int np = outp / kPanel;
   const size_t pstride = static_cast<size_t>(in) * kPanel;
   int r = 0;
@@ -147,6 +166,22 @@ void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
     default: RowBlock<5, Np(2)>(X, ldx, in, Wp, np, bias, a, ldadd, Y, ldy, elu); break;
   }
 }
+
+void Dense(const float* X, int ldx, int rows, int in, const float* Wp, int outp,
+           const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
+  DenseT(X, ldx, rows, in, Wp, outp, bias, add, ldadd, Y, ldy, elu);
+}
+
+#if defined(__AVX512F__) || (defined(__F16C__) && defined(__AVX__))
+void DenseHalf(const float* X, int ldx, int rows, int in, const uint16_t* Wh, int outp,
+               const float* bias, const float* add, int ldadd, float* Y, int ldy, bool elu) {
+  DenseT(X, ldx, rows, in, Wh, outp, bias, add, ldadd, Y, ldy, elu);
+}
+constexpr auto kDenseHalf = &DenseHalf;
+#else
+constexpr void (*kDenseHalf)(const float*, int, int, int, const uint16_t*, int, const float*,
+                             const float*, int, float*, int, bool) = nullptr;
+#endif
 
 void EluInPlace(float* x, int n) {
   int i = 0;
@@ -239,6 +274,8 @@ const char* EigenSimd() { return Eigen::SimdInstructionSetsInUse(); }
 constexpr const char* IsaFlags() {
 #if defined(__AVX512F__)
   return "avx512f+vl+bw+dq+fma";
+#elif defined(__AVX2__) && defined(__FMA__) && defined(__F16C__)
+  return "avx2+fma+f16c";
 #elif defined(__AVX2__) && defined(__FMA__)
   return "avx2+fma";
 #elif defined(__AVX__)
@@ -253,7 +290,7 @@ constexpr const char* IsaFlags() {
 }  // namespace
 
 const KernelSet& Set() {
-  static const KernelSet s{MORPHD_STR(MORPHD_ISA_NS), IsaFlags(), kVW, &Dense,
+  static const KernelSet s{MORPHD_STR(MORPHD_ISA_NS), IsaFlags(), kVW, &Dense, kDenseHalf,
                            &EluInPlace, &NewTrainNet, &NewProducts, &EigenSimd};
   return s;
 }

@@ -7,7 +7,10 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <optional>
 #include <stdexcept>
 
 #include "models/kernels.h"
@@ -21,7 +24,29 @@ namespace morphd::models {
 
 Policy::~Policy() = default;
 
-std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file) {
+namespace {
+
+// MORPHD_HIDDEN_WEIGHTS=fp32|fp16 (policy.h HiddenWeights): forces one for every policy this
+// process loads; unset or empty: as the caller asked. Another value stops the program (exit
+// status 2) with a message, as MORPHD_KERNEL does.
+std::optional<HiddenWeights> ForcedHiddenWeights() {
+  static const std::optional<HiddenWeights> forced = [] () -> std::optional<HiddenWeights> {
+    const char* env = std::getenv("MORPHD_HIDDEN_WEIGHTS");
+    if (!env || !*env) return std::nullopt;
+    if (std::strcmp(env, "fp32") == 0) return HiddenWeights::kFp32;
+    if (std::strcmp(env, "fp16") == 0) return HiddenWeights::kFp16;
+    std::fprintf(stderr, "morphd: MORPHD_HIDDEN_WEIGHTS=%s: not fp32 or fp16\n", env);
+    std::exit(2);
+  }();
+  return forced;
+}
+
+}  // namespace
+
+std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file,
+                                                    const LoadOptions& asked) {
+  LoadOptions options = asked;
+  if (const auto forced = ForcedHiddenWeights()) options.hidden = *forced;
   if (std::string e = ValidateModelFile(file); !e.empty()) throw ModelFileError("model: " + e);
   auto p = std::shared_ptr<Policy>(new Policy());
   Policy& P = *p;
@@ -58,10 +83,27 @@ std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file
     k.wp[0] = Buffer(kernels::PackedSize(L.width, L.action_dim));
     kernels::PackWeights(k.P(L.mlp_w[0]), L.width, L.action_dim, L.in0, k.wp[0].data());
   }
+  // Hidden layers 1..L-2 in half precision (policy.h HiddenWeights) where every weight fits.
+  k.half = options.hidden == HiddenWeights::kFp16 && L.layers > 2;
+  for (int l = 1; k.half && l + 1 < L.layers; ++l) {
+    const float* w = k.P(L.mlp_w[l]);
+    k.half = std::all_of(w, w + static_cast<size_t>(L.mlp_out(l)) * L.mlp_in(l), kernels::HalfFits);
+  }
+  k.wh.resize(L.layers);
+  std::vector<float> rounded;
   for (int l = 1; l < L.layers; ++l) {
     const int out = L.mlp_out(l), in = L.mlp_in(l);
     k.wp[l] = Buffer(kernels::PackedSize(out, in));
-    kernels::PackWeights(k.P(L.mlp_w[l]), out, in, in, k.wp[l].data());
+    if (k.half && l + 1 < L.layers) {
+      const float* w = k.P(L.mlp_w[l]);
+      rounded.assign(w, w + static_cast<size_t>(out) * in);
+      for (float& v : rounded) v = kernels::HalfRound(v);
+      kernels::PackWeights(rounded.data(), out, in, in, k.wp[l].data());
+      k.wh[l] = Buffer((kernels::PackedSize(out, in) + 1) / 2);
+      kernels::PackWeightsHalf(w, out, in, in, reinterpret_cast<uint16_t*>(k.wh[l].data()));
+    } else {
+      kernels::PackWeights(k.P(L.mlp_w[l]), out, in, in, k.wp[l].data());
+    }
     k.bias[l] = Buffer(kernels::PaddedOut(out));
     std::memcpy(k.bias[l].data(), k.P(L.mlp_b[l]), sizeof(float) * out);
   }
@@ -76,12 +118,13 @@ std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file
   return p;
 }
 
-std::shared_ptr<const Policy> Policy::LoadFile(const std::string& path) {
-  return FromModelFile(LoadModelFile(path));
+std::shared_ptr<const Policy> Policy::LoadFile(const std::string& path,
+                                               const LoadOptions& options) {
+  return FromModelFile(LoadModelFile(path), options);
 }
 
 std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitecture& arch,
-                                                   uint64_t seed) {
+                                                   uint64_t seed, const LoadOptions& options) {
   const Layout L = MakeLayout(arch);
   std::vector<float> params(L.total);
   InitParams(L, seed, params.data());
@@ -110,7 +153,7 @@ std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitectur
   pv->set_note("random init");
   pv->set_seed(seed);
   pv->set_source_revision(kSourceRevision);
-  return FromModelFile(f);
+  return FromModelFile(f, options);
 }
 
 int Policy::diffusion_steps() const { return schedule_.steps(); }
@@ -149,6 +192,9 @@ std::string Policy::identity() const { return identity_; }
 const proto::ModelFile& Policy::meta() const { return meta_; }
 int64_t Policy::step_macs() const { return packed_->L.step_macs(); }
 int64_t Policy::begin_macs() const { return packed_->L.begin_macs(); }
+HiddenWeights Policy::hidden_weights() const {
+  return packed_->half ? HiddenWeights::kFp16 : HiddenWeights::kFp32;
+}
 
 // ------------------------------------------------------------------------------------------
 // The forward pass over a Workspace
@@ -241,6 +287,13 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
   w.begun[row] = 1;
 }
 
+// Batches (or thread chunks) of up to this many rows read the hidden layers as halves
+// (HiddenWeights::kFp16): there a step is bound by reading its weights. Larger ones reuse
+// each weight over 6-row tiles from L1 and are bound by the multiply-adds, where widening
+// halves only costs (`morphd bench policy`, MORPHD_HIDDEN_WEIGHTS=fp32 vs fp16, load 11-12:
+// fp16 ahead at B = 2..8, behind from B = 32; see models/README.md).
+constexpr int kHalfMaxRows = 8;
+
 void Workspace::Impl::Forward(const Policy& p, int b0, int b1) {
   const auto& k = p.packed();
   const Layout& L = k.L;
@@ -273,11 +326,16 @@ void Workspace::Impl::Forward(const Policy& p, int b0, int b1) {
     std::memcpy(A, C, sizeof(float) * n * W);
     kernels::EluInPlace(A, n * W);
   }
-  // Hidden layers.
+  // Hidden layers: as halves for small batches (kHalfMaxRows) where the kernel set reads
+  // them, else the fp32 copy (the same values).
+  const bool half = k.half && n <= kHalfMaxRows && kernels::HasDenseHalf();
   float* src = A;
   float* dst = Bf;
   for (int l = 1; l + 1 < L.layers; ++l) {
-    kernels::Dense(src, W, n, W, k.wp[l].data(), W, k.bias[l].data(), nullptr, 0, dst, W, true);
+    if (half)
+      kernels::DenseHalf(src, W, n, W, k.Wh(l), W, k.bias[l].data(), nullptr, 0, dst, W, true);
+    else
+      kernels::Dense(src, W, n, W, k.wp[l].data(), W, k.bias[l].data(), nullptr, 0, dst, W, true);
     std::swap(src, dst);
   }
   kernels::Dense(src, W, n, W, k.wp[L.layers - 1].data(), out_pad, k.bias[L.layers - 1].data(),

@@ -55,17 +55,34 @@ SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int s
 
 class Workspace;
 
+// How the denoiser's hidden width x width layers (layers 1 .. mlp_layers - 2; the first and
+// the last layer and the encoders stay fp32) are held for inference. kFp16: their weights are
+// rounded to IEEE half precision at load, and every path computes with those rounded values in
+// fp32 (activations and sums stay fp32): small batches read them as halves (half the bytes: a
+// step's weights then fit in a 1 MiB L2), larger ones as fp32 copies of the same values, so a
+// row's action does not depend on its batch. kFp32: the model file's weights as they are.
+// SampleReference always uses the file's fp32 weights. A model with a hidden weight that does
+// not fit a half (|w| >= 65520) is loaded as kFp32. Env MORPHD_HIDDEN_WEIGHTS=fp32|fp16 forces one.
+enum class HiddenWeights { kFp32, kFp16 };
+struct LoadOptions {
+  HiddenWeights hidden = HiddenWeights::kFp16;
+};
+
 // A loaded policy: weights, schedule, normalisation. Immutable after construction and shared
 // by threads (const methods are thread-safe). Callers deal in physical units (proto/observation.h).
 class Policy {
  public:
-  static std::shared_ptr<const Policy> LoadFile(const std::string& path);  // throws ModelFileError
+  // throws ModelFileError
+  static std::shared_ptr<const Policy> LoadFile(const std::string& path,
+                                                const LoadOptions& options = {});
   // A freshly initialised policy (tests, a server without trained weights): default
   // schedule, identity normalisation. Throws ModelFileError on an invalid architecture.
   static std::shared_ptr<const Policy> CreateRandom(const proto::ModelArchitecture& arch,
-                                                    uint64_t seed);
+                                                    uint64_t seed,
+                                                    const LoadOptions& options = {});
   // From an in-memory model file (validated like LoadFile; throws ModelFileError).
-  static std::shared_ptr<const Policy> FromModelFile(const proto::ModelFile& file);
+  static std::shared_ptr<const Policy> FromModelFile(const proto::ModelFile& file,
+                                                     const LoadOptions& options = {});
 
   int diffusion_steps() const;          // K
   bool is_diffusion() const;            // false for the BC baseline: one forward, no noise
@@ -75,6 +92,8 @@ class Policy {
   // Multiply-adds of one denoising step for one row (per-step part only), and of BeginRow.
   int64_t step_macs() const;
   int64_t begin_macs() const;
+  // How the hidden layers are held (kFp32 when asked, or when the weights do not fit a half).
+  HiddenWeights hidden_weights() const;
 
   // Internal weight layout for the inference kernels (public for models/ internals only).
   struct Packed;

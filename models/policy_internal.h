@@ -65,6 +65,11 @@ struct Policy::Packed {
   // Packed weights: layer 0's x part (12 -> width), then layers 1..L-1.
   std::vector<Buffer> wp;      // wp[l]
   std::vector<Buffer> bias;    // padded biases of layers 1..L-1 (bias[0] unused)
+  // kFp16 (policy.h HiddenWeights): wh[l] holds hidden layer l (1..L-2) packed as IEEE halves
+  // (PackWeightsHalf; wp[l] then holds the same rounded values as fp32); empty otherwise.
+  bool half = false;
+  std::vector<Buffer> wh;
+  const uint16_t* Wh(int l) const { return reinterpret_cast<const uint16_t*>(wh[l].data()); }
   int out_pad = 16;            // padded action width
   std::vector<DdpmCoeffs> ddpm;  // per timestep
 

@@ -4,6 +4,9 @@
 //   dense / ELU outputs:       |a - b| <= 1e-5 * (1 + |b|)
 //   training loss:             relative 1e-5 to the generic set, 1e-4 to the double network
 //   gradient, per tensor:      max |a - b| <= 1e-4 * max |b| + 1e-7
+//   half conversion:           exact (every one of the 65536 halves; rounding to nearest even)
+//   dense_half:                exact widening; outputs as dense on the rounded weights (1e-5),
+//                              and within 2^-11 * sum_k |x_k w_kj| of dense on the fp32 weights
 #include "models/kernels.h"
 
 #include <gtest/gtest.h>
@@ -106,6 +109,129 @@ TEST_F(KernelsTest, DenseAndEluEqualAcrossSets) {
     k->elu_in_place(got.data(), static_cast<int>(got.size()));
     for (size_t i = 0; i < got.size(); ++i)
       ASSERT_NEAR(got[i], want[i], 1e-6 * (1 + std::abs(want[i]))) << k->name << " " << e0[i];
+  }
+}
+
+TEST_F(KernelsTest, HalfConversionRoundsToNearestEvenAndWidensExactly) {
+  int finite = 0;
+  for (uint32_t h = 0; h < 65536; ++h) {
+    const float f = kernels::HalfToFloat(static_cast<uint16_t>(h));
+    const uint32_t e = (h >> 10) & 31;
+    if (e == 31) {
+      EXPECT_EQ(std::isnan(f), (h & 0x3ff) != 0) << h;
+      continue;
+    }
+    ++finite;
+    ASSERT_EQ(kernels::FloatToHalf(f), h) << h;  // round trip
+    // The value itself: (-1)^s 2^(e-15) (1 + m/1024), or 2^-14 m/1024 for e = 0.
+    const double m = h & 0x3ff;
+    const double mag = e == 0 ? std::ldexp(m / 1024, -14) : std::ldexp(1 + m / 1024, int(e) - 15);
+    const double want = (h & 0x8000 ? -1 : 1) * mag;
+    ASSERT_EQ(double(f), want) << h;
+    // Halfway to the next half up in magnitude: ties to even; a hair above rounds up.
+    if ((h & 0x7fff) < 0x7bff) {
+      const float next = kernels::HalfToFloat(static_cast<uint16_t>(h + 1));
+      const float mid = static_cast<float>((double(f) + double(next)) / 2);  // exact in float
+      EXPECT_EQ(kernels::FloatToHalf(mid), (h & 1) ? h + 1 : h) << h;
+      EXPECT_EQ(kernels::FloatToHalf(std::nextafter(mid, 2 * next)), h + 1) << h;
+      EXPECT_EQ(kernels::FloatToHalf(std::nextafter(mid, 0.f)), h) << h;
+    }
+  }
+  EXPECT_EQ(finite, 2 * 31 * 1024);
+  EXPECT_EQ(kernels::FloatToHalf(65504.f), 0x7bff);
+  EXPECT_EQ(kernels::FloatToHalf(65519.f), 0x7bff);
+  EXPECT_EQ(kernels::FloatToHalf(65520.f), 0x7c00);  // overflow: infinity
+  EXPECT_EQ(kernels::FloatToHalf(-1e30f), 0xfc00);
+  EXPECT_EQ(kernels::FloatToHalf(1e-9f), 0);         // below half the smallest subnormal
+  EXPECT_TRUE(kernels::HalfFits(65519.f));
+  EXPECT_FALSE(kernels::HalfFits(65520.f));
+  EXPECT_FALSE(kernels::HalfFits(std::nanf("")));
+}
+
+// dense_half (the sets with F16C) against dense on the same weights rounded to halves, and
+// against the fp32 weights within the rounding's bound.
+TEST_F(KernelsTest, DenseHalfEqualsDenseOnHalfRoundedWeights) {
+  const kernels::KernelSet& g = *kernels::Find("generic");
+  EXPECT_EQ(g.dense_half, nullptr);  // no F16C in the portable set
+  int tested = 0;
+  for (const kernels::KernelSet* k : kernels::Supported()) {
+    if (!k->dense_half) continue;
+    ++tested;
+    // Widening: a 256 x 256 layer holding every finite half once (NaN and infinities -> 0),
+    // multiplied by unit vectors, gives each weight back exactly.
+    {
+      const int n = 256;
+      std::vector<uint16_t> wh(static_cast<size_t>(n) * n);
+      std::vector<float> want(wh.size());
+      for (size_t i = 0; i < wh.size(); ++i) {
+        const uint16_t h = static_cast<uint16_t>(i);
+        wh[i] = ((h >> 10) & 31) == 31 ? 0 : h;
+        want[i] = kernels::HalfToFloat(wh[i]);
+      }
+      std::vector<float> x(n, 0.f), y(n);
+      for (int kk = 0; kk < n; ++kk) {
+        x[kk] = 1.f;
+        if (kk > 0) x[kk - 1] = 0.f;
+        // Packed layout: panel p, input kk, column c at (p * n + kk) * 16 + c.
+        k->dense_half(x.data(), n, 1, n, wh.data(), n, nullptr, nullptr, 0, y.data(), n, false);
+        for (int j = 0; j < n; ++j) {
+          const size_t at = (static_cast<size_t>(j / kernels::kPanel) * n + kk) * kernels::kPanel +
+                            j % kernels::kPanel;
+          ASSERT_EQ(y[j], want[at]) << k->name << " input " << kk << " output " << j;
+        }
+      }
+    }
+    Rng rng(4);
+    for (int rows : {1, 2, 3, 5, 6, 13, 64}) {
+      for (auto [out, in] : {std::pair{256, 256}, {256, 12}, {12, 256}, {40, 7}}) {
+        const int outp = kernels::PaddedOut(out);
+        std::vector<float> w = RandomVec(static_cast<size_t>(out) * in, rng, 0.1);
+        w[0] = 3e-6f;  // a subnormal half
+        std::vector<float> wr(w.size());
+        for (size_t i = 0; i < w.size(); ++i) wr[i] = kernels::HalfRound(w[i]);
+        std::vector<float> wp(kernels::PackedSize(out, in) + 16);
+        float* wpa = wp.data() + (16 - reinterpret_cast<uintptr_t>(wp.data()) / 4 % 16) % 16;
+        kernels::PackWeights(wr.data(), out, in, in, wpa);
+        std::vector<uint16_t> wh(kernels::PackedSize(out, in));
+        kernels::PackWeightsHalf(w.data(), out, in, in, wh.data());
+        const std::vector<float> x = RandomVec(static_cast<size_t>(rows) * in, rng);
+        const std::vector<float> bias = RandomVec(outp, rng);
+        const std::vector<float> add = RandomVec(static_cast<size_t>(rows) * outp, rng);
+        std::vector<float> want(static_cast<size_t>(rows) * outp), got(want.size());
+        for (bool elu : {false, true}) {
+          g.dense(x.data(), in, rows, in, wpa, outp, bias.data(), add.data(), outp, want.data(),
+                  outp, elu);
+          k->dense_half(x.data(), in, rows, in, wh.data(), outp, bias.data(), add.data(), outp,
+                        got.data(), outp, elu);
+          for (int r = 0; r < rows; ++r)
+            for (int j = 0; j < out; ++j) {
+              const size_t i = static_cast<size_t>(r) * outp + j;
+              ASSERT_NEAR(got[i], want[i], 1e-5 * (1 + std::abs(want[i])))
+                  << k->name << " rows " << rows << " " << out << "x" << in;
+              if (elu) continue;
+              // Against the fp32 weights: each product is off by at most 2^-11 |x w|.
+              double exact = bias[j] + add[i], bound = 0;
+              for (int kk = 0; kk < in; ++kk) {
+                const double p = double(x[static_cast<size_t>(r) * in + kk]) *
+                                 w[static_cast<size_t>(j) * in + kk];
+                exact += p;
+                bound += std::abs(p);
+              }
+              ASSERT_NEAR(got[i], exact, bound / 2048 + 1e-5 * (1 + std::abs(exact)))
+                  << k->name << " rows " << rows << " " << out << "x" << in;
+            }
+        }
+      }
+    }
+  }
+  // Every x86 set but the portable one reads halves.
+  for (const char* name : {"avx2", "avx512"}) {
+    if (const kernels::KernelSet* k = kernels::Find(name)) {
+      EXPECT_NE(k->dense_half, nullptr) << name;
+    }
+  }
+  if (kernels::Supported().size() > 1) {
+    EXPECT_GT(tested, 0);
   }
 }
 

@@ -3,7 +3,15 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "models/kernels.h"
+#include "models/layout.h"
+#include "models/model_file.h"
 
 #include "tests/models/test_inputs.h"
 #include "tests/support/log_checked_test.h"
@@ -54,7 +62,10 @@ TEST_F(PolicyTest, SampleIsReproducibleFromSeed) {
 
 TEST_F(PolicyTest, FastPathMatchesPlainReference) {
   for (bool diffusion : {true, false}) {
-    auto p = RandomPolicy(diffusion);
+    proto::ModelArchitecture arch;
+    arch.set_diffusion(diffusion);
+    auto p = Policy::CreateRandom(arch, 7, LoadOptions{HiddenWeights::kFp32});
+    EXPECT_EQ(p->hidden_weights(), HiddenWeights::kFp32);
     for (int kind = 0; kind < 3; ++kind) {
       SampleOptions o;
       o.seed = 5 + kind;
@@ -67,6 +78,120 @@ TEST_F(PolicyTest, FastPathMatchesPlainReference) {
       for (int i = 0; i < 12; ++i)
         EXPECT_NEAR(fast[i], ref[i], 1e-4 * (1 + std::abs(ref[i]))) << diffusion << kind << i;
     }
+  }
+}
+
+// A random model file of the paper's sizes; round_hidden: hidden layers 1..L-2 rounded to
+// halves (what HiddenWeights::kFp16 computes with).
+proto::ModelFile RandomFile(bool diffusion, uint64_t seed, bool round_hidden) {
+  proto::ModelArchitecture arch;
+  arch.set_diffusion(diffusion);
+  const Layout L = MakeLayout(arch);
+  std::vector<float> params(L.total);
+  InitParams(L, seed, params.data());
+  for (int l = 1; round_hidden && l + 1 < L.layers; ++l) {
+    const TensorSpec& t = L.tensors[L.mlp_w[l]];
+    for (size_t i = t.offset; i < t.offset + t.size(); ++i)
+      params[i] = kernels::HalfRound(params[i]);
+  }
+  proto::ModelFile f;
+  f.set_format_version(kModelFormatVersion);
+  *f.mutable_architecture() = arch;
+  f.mutable_schedule();
+  auto* n = f.mutable_normalization();
+  for (int i = 0; i < L.input_dim; ++i) n->add_input_mean(0.f), n->add_input_std(1.f);
+  for (int i = 0; i < L.action_dim; ++i) n->add_action_mean(0.f), n->add_action_std(1.f);
+  for (const TensorSpec& s : L.tensors) {
+    proto::Tensor* t = f.add_tensors();
+    t->set_name(s.name);
+    t->add_shape(s.rows);
+    if (s.cols) t->add_shape(s.cols);
+    t->mutable_data()->Add(params.begin() + static_cast<std::ptrdiff_t>(s.offset),
+                           params.begin() + static_cast<std::ptrdiff_t>(s.offset + s.size()));
+  }
+  return f;
+}
+
+// HiddenWeights::kFp16 (the default) computes with the hidden weights rounded to halves: it
+// equals kFp32 on a file whose hidden weights were rounded beforehand (1e-5; only the storage
+// differs: halves at small batches, fp32 copies of the same values at large ones), and so the
+// fp32 reference on that file (1e-4, as FastPathMatchesPlainReference). How far the rounding
+// itself moves the actions of a trained model: ShippedModelActionsBarelyMoveWithHalfWeights.
+TEST_F(PolicyTest, HalfHiddenWeightsEqualFp32OnRoundedWeights) {
+  if (const char* e = std::getenv("MORPHD_HIDDEN_WEIGHTS"); e && std::string(e) == "fp32")
+    GTEST_SKIP() << "MORPHD_HIDDEN_WEIGHTS=fp32 forces full-precision hidden layers";
+  for (bool diffusion : {true, false}) {
+    auto half = Policy::FromModelFile(RandomFile(diffusion, 7, false));
+    ASSERT_EQ(half->hidden_weights(), HiddenWeights::kFp16);
+    auto pre = Policy::FromModelFile(RandomFile(diffusion, 7, true), {HiddenWeights::kFp32});
+    ASSERT_EQ(pre->hidden_weights(), HiddenWeights::kFp32);
+    for (int kind = 0; kind < 3; ++kind) {
+      SampleOptions o;
+      o.seed = 5 + kind;
+      if (kind == 1) o = {SamplerKind::kDdim, 10, 0.f, 9};
+      if (kind == 2) o = {SamplerKind::kDdim, 16, 1.f, 9};
+      for (int input = 0; input < 3; ++input) {
+        const auto in = RandomInput(20 + kind * 4 + input, input);
+        const Act a = SampleAlone(*half, in, o), b = SampleAlone(*pre, in, o);
+        Act ref_pre{};
+        ASSERT_TRUE(SampleReference(*pre, in, o, ref_pre));
+        for (int i = 0; i < 12; ++i) {
+          EXPECT_NEAR(a[i], b[i], 1e-5 * (1 + std::abs(b[i]))) << diffusion << kind << i;
+          EXPECT_NEAR(a[i], ref_pre[i], 1e-4 * (1 + std::abs(ref_pre[i])))
+              << diffusion << kind << i;
+        }
+      }
+    }
+  }
+  // A hidden weight beyond a half's range: the policy loads as kFp32 and still samples.
+  proto::ModelFile big = RandomFile(true, 7, false);
+  const Layout L = MakeLayout(big.architecture());
+  big.mutable_tensors(L.mlp_w[2])->set_data(5, 1e5f);
+  auto p = Policy::FromModelFile(big);
+  EXPECT_EQ(p->hidden_weights(), HiddenWeights::kFp32);
+  Act a{};
+  Workspace ws(*p, 1);
+  Sample(*p, ws, RandomInput(1), SampleOptions{}, a);
+}
+
+// The shipped trained model: its actions with the hidden weights in half precision against the
+// fp32 reference on its own weights, physical units (rad), with the same noise: per joint at
+// most 1e-3 rad for DDPM-60 and 2e-2 rad for DDIM-10 (eta 0: its first step divides the noise
+// estimate's error by sqrt(abar) of the last timestep), and on average under a tenth of how
+// far the sampler's own noise moves them (the same input with another seed).
+TEST_F(PolicyTest, ShippedModelActionsBarelyMoveWithHalfWeights) {
+  if (const char* e = std::getenv("MORPHD_HIDDEN_WEIGHTS"); e && std::string(e) == "fp32")
+    GTEST_SKIP() << "MORPHD_HIDDEN_WEIGHTS=fp32 forces full-precision hidden layers";
+  const std::string path = std::string(MORPHD_SOURCE_DIR) + "/models/policies/default.model";
+  auto half = Policy::LoadFile(path);
+  ASSERT_EQ(half->hidden_weights(), HiddenWeights::kFp16);
+  for (SampleOptions o : {SampleOptions{}, SampleOptions{SamplerKind::kDdim, 10, 0.f, 0}}) {
+    if (o.kind == SamplerKind::kDdpm) o.steps = half->diffusion_steps();
+    const double tol = o.kind == SamplerKind::kDdpm ? 1e-3 : 2e-2;
+    double worst = 0, sum = 0, seed_sum = 0;
+    int n = 0;
+    for (int input = 0; input < 12; ++input) {
+      const auto in = RandomInput(50 + input, input);
+      o.seed = 100 + input;
+      const Act a = SampleAlone(*half, in, o);
+      Act ref{};
+      ASSERT_TRUE(SampleReference(*half, in, o, ref));
+      o.seed = 200 + input;
+      Act other{};
+      ASSERT_TRUE(SampleReference(*half, in, o, other));
+      for (int i = 0; i < 12; ++i) {
+        const double d = std::abs(double(a[i]) - ref[i]);
+        EXPECT_LT(d, tol) << SamplerName(o.kind) << " input " << input << " joint " << i;
+        worst = std::max(worst, d);
+        sum += d;
+        seed_sum += std::abs(double(other[i]) - ref[i]);
+        ++n;
+      }
+    }
+    EXPECT_LT(sum, 0.1 * seed_sum) << SamplerName(o.kind);
+    std::printf("%s-%d, fp16 hidden weights vs fp32: max |a - ref| %.3g rad, mean %.3g rad; "
+                "another seed moves them by %.3g rad on average\n",
+                SamplerName(o.kind), o.steps, worst, sum / n, seed_sum / n);
   }
 }
 
