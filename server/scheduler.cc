@@ -72,6 +72,13 @@ Scheduler::~Scheduler() { Stop(); }
 
 void Scheduler::Start() {
   thread_ = std::thread([this] { Loop(); });
+  // Return once the loop has stamped its first beat, so that a server is live (/healthz) as
+  // soon as Start returns; a loaded machine could otherwise answer 503 "scheduler thread not
+  // running" right after start (seen in CI). Bounded: a thread that does not start in 5 s is
+  // what /healthz then reports.
+  const auto until = Clock::now() + std::chrono::seconds(5);
+  while (beat_us_.load(std::memory_order_relaxed) == 0 && Clock::now() < until)
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
 }
 
 bool Scheduler::Submit(Request& r) {
