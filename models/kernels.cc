@@ -97,15 +97,24 @@ std::string Describe() {
   return std::string(Active().name) + " (this CPU runs: " + Names(Supported()) + ")";
 }
 
-void PackWeights(const float* W, int out, int in, int ldw, float* packed) {
+namespace {
+// The panel layout both packers write: panel p holds rows p*kPanel .. +kPanel-1, column by
+// column; rows past `out` are zero. `cast` turns a weight into the stored element.
+template <typename T, typename Cast>
+void PackPanels(const float* W, int out, int in, int ldw, T* packed, Cast cast) {
   const int np = PaddedOut(out) / kPanel;
   for (int p = 0; p < np; ++p)
     for (int k = 0; k < in; ++k)
       for (int c = 0; c < kPanel; ++c) {
         const int j = p * kPanel + c;
         packed[(static_cast<size_t>(p) * in + k) * kPanel + c] =
-            j < out ? W[static_cast<size_t>(j) * ldw + k] : 0.f;
+            j < out ? cast(W[static_cast<size_t>(j) * ldw + k]) : T{0};
       }
+}
+}  // namespace
+
+void PackWeights(const float* W, int out, int in, int ldw, float* packed) {
+  PackPanels(W, out, in, ldw, packed, [](float w) { return w; });
 }
 
 uint16_t FloatToHalf(float f) {
@@ -150,14 +159,7 @@ float HalfToFloat(uint16_t h) {
 bool HalfFits(float x) { return std::isfinite(x) && std::abs(x) < 65520.f; }
 
 void PackWeightsHalf(const float* W, int out, int in, int ldw, uint16_t* packed) {
-  const int np = PaddedOut(out) / kPanel;
-  for (int p = 0; p < np; ++p)
-    for (int k = 0; k < in; ++k)
-      for (int c = 0; c < kPanel; ++c) {
-        const int j = p * kPanel + c;
-        packed[(static_cast<size_t>(p) * in + k) * kPanel + c] =
-            j < out ? FloatToHalf(W[static_cast<size_t>(j) * ldw + k]) : uint16_t{0};
-      }
+  PackPanels(W, out, in, ldw, packed, [](float w) { return FloatToHalf(w); });
 }
 
 }  // namespace morphd::models::kernels

@@ -123,11 +123,9 @@ std::shared_ptr<const Policy> Policy::LoadFile(const std::string& path,
   return FromModelFile(LoadModelFile(path), options);
 }
 
-std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitecture& arch,
-                                                   uint64_t seed, const LoadOptions& options) {
+proto::ModelFile ModelFileFromParams(const proto::ModelArchitecture& arch,
+                                     const std::vector<float>& params) {
   const Layout L = MakeLayout(arch);
-  std::vector<float> params(L.total);
-  InitParams(L, seed, params.data());
   proto::ModelFile f;
   f.set_format_version(kModelFormatVersion);
   *f.mutable_architecture() = arch;
@@ -149,6 +147,15 @@ std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitectur
     t->mutable_data()->Add(params.begin() + static_cast<std::ptrdiff_t>(s.offset),
                            params.begin() + static_cast<std::ptrdiff_t>(s.offset + s.size()));
   }
+  return f;
+}
+
+std::shared_ptr<const Policy> Policy::CreateRandom(const proto::ModelArchitecture& arch,
+                                                   uint64_t seed, const LoadOptions& options) {
+  const Layout L = MakeLayout(arch);
+  std::vector<float> params(L.total);
+  InitParams(L, seed, params.data());
+  proto::ModelFile f = ModelFileFromParams(arch, params);
   auto* pv = f.mutable_provenance();
   pv->set_note("random init");
   pv->set_seed(seed);

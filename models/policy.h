@@ -53,6 +53,12 @@ class Policy;
 // fewer)"), for the caller to prefix ("scheduler.", "--").
 SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta);
 
+// A model file holding `params` (the Layout's flat order, models/layout.h) with the default
+// schedule and identity normalisation: what Policy::CreateRandom loads, and what tests build
+// from weights they changed. No provenance.
+proto::ModelFile ModelFileFromParams(const proto::ModelArchitecture& arch,
+                                     const std::vector<float>& params);
+
 class Workspace;
 
 // How the denoiser's hidden width x width layers (layers 1 .. mlp_layers - 2; the first and

@@ -94,22 +94,7 @@ proto::ModelFile RandomFile(bool diffusion, uint64_t seed, bool round_hidden) {
     for (size_t i = t.offset; i < t.offset + t.size(); ++i)
       params[i] = kernels::HalfRound(params[i]);
   }
-  proto::ModelFile f;
-  f.set_format_version(kModelFormatVersion);
-  *f.mutable_architecture() = arch;
-  f.mutable_schedule();
-  auto* n = f.mutable_normalization();
-  for (int i = 0; i < L.input_dim; ++i) n->add_input_mean(0.f), n->add_input_std(1.f);
-  for (int i = 0; i < L.action_dim; ++i) n->add_action_mean(0.f), n->add_action_std(1.f);
-  for (const TensorSpec& s : L.tensors) {
-    proto::Tensor* t = f.add_tensors();
-    t->set_name(s.name);
-    t->add_shape(s.rows);
-    if (s.cols) t->add_shape(s.cols);
-    t->mutable_data()->Add(params.begin() + static_cast<std::ptrdiff_t>(s.offset),
-                           params.begin() + static_cast<std::ptrdiff_t>(s.offset + s.size()));
-  }
-  return f;
+  return ModelFileFromParams(arch, params);
 }
 
 // HiddenWeights::kFp16 (the default) computes with the hidden weights rounded to halves: it
