@@ -12,7 +12,10 @@
 // demands that every smaller count passed. The ladder stops after `--patience` (2) failing
 // points in a row (degraded replies allowed); then `--bisect` points between the last
 // full-quality pass and the first fail narrow the knee. A failing point is re-measured only with `--retries N`, and every
-// try is in the JSON (`attempt`, `retries`). The JSON has every run, and the median and spread
+// try is in the JSON (`attempt`, `retries`). A failing try during which the load generator
+// itself could not keep its schedule (send lag p99 > `--host_stall_ms`, default 2 ms: the host
+// stalled the generator, so the try measured the host, not the server) is marked `host_stall`
+// and re-measured up to `--stall_retries` (2) times; a point still failing after those fails. The JSON has every run, and the median and spread
 // (`summary`); the top-level curve fields are the median run's.
 // The load generator runs in the same process; with `--pin on` (or auto on >= 4 cpus) its
 // threads run on the last core and the servers' threads (and the roofline) on the others.
@@ -98,7 +101,9 @@ namespace {
 struct Curve {
   std::vector<LoadgenResult> points;
   std::vector<int> attempts;  // per point: 0 first try, 1.. re-measurements
+  std::vector<bool> stalls;   // per point: a failing try marked host_stall
   int retries = 0;
+  int host_stalls = 0;
   int capacity = 0;       // full quality
   int capacity_any = 0;   // degraded answers count as served
   int capacity_strict = 0;  // full quality, and every smaller count too
@@ -164,22 +169,44 @@ Pinning MakePinning(const std::string& mode) {
   return p;
 }
 
-// One measured point; with retries, a failing one is measured again (every try kept).
-void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, int retries,
+// What a try is re-measured for: a failing point (--retries), and a failing try during which
+// the load generator missed its own schedule (send lag p99 above host_stall_us).
+struct RetryRule {
+  int retries = 0;
+  double host_stall_us = 0;  // 0: off
+  int stall_retries = 0;
+};
+
+// One measured point; a failing one is measured again as `rule` allows (every try kept).
+void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const RetryRule& rule,
                   const Pinning& pin, const std::string& label, std::vector<LoadgenResult>* tries,
-                  std::vector<int>* attempts) {
+                  std::vector<int>* attempts, std::vector<bool>* stalls) {
   lc.robots = robots;
   lc.seed = 1000003ull * robots + 17;
-  for (int attempt = 0; attempt <= retries; ++attempt) {
+  int retries_left = rule.retries, stall_retries_left = rule.stall_retries;
+  for (int attempt = 0;; ++attempt) {
     pin.Apply(pin.loadgen);
     LoadgenResult r = RunLoad(lc);
     pin.Apply(pin.server);
     PrintPoint(r, const_cast<char*>(label.c_str()));
     const bool ok = r.error.empty() && Meets(r, c);
     const bool error = !r.error.empty();
+    const bool stall = !ok && !error && rule.host_stall_us > 0 && r.send_lag_p99_us > rule.host_stall_us;
+    if (stall)
+      std::fprintf(stderr, "  [%s] %3d robots: host stall (load generator send lag p99 %.0f us > %.0f)%s\n",
+                   label.c_str(), robots, r.send_lag_p99_us, rule.host_stall_us,
+                   stall_retries_left > 0 ? ": measuring again" : "");
     tries->push_back(std::move(r));
     attempts->push_back(attempt);
+    stalls->push_back(stall);
     if (ok || error) return;
+    if (stall && stall_retries_left > 0) {
+      --stall_retries_left;
+    } else if (retries_left > 0) {
+      --retries_left;
+    } else {
+      return;
+    }
     lc.seed += 1;
   }
 }
@@ -187,6 +214,7 @@ void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, int r
 struct Arm {
   Curve curve;
   std::vector<int> attempts;  // per point
+  std::vector<bool> stalls;   // per point
   int fails = 0;              // failing coarse points in a row
   bool stopped = false;
   bool Passes(int n, const CapacityCriteria& c) const {
@@ -202,8 +230,8 @@ struct Arm {
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
                                 int threads, const std::vector<int>& ladder, double seconds,
-                                int retries, int bisect, int patience, const Pinning& pin,
-                                const std::string& key) {
+                                const RetryRule& rule, int bisect, int patience,
+                                const Pinning& pin, const std::string& key) {
   proto::ServeConfig cb = base_config, cu = base_config;
   cb.mutable_scheduler()->set_max_batch(max_batch);
   cb.mutable_scheduler()->set_threads(threads);
@@ -228,7 +256,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       Arm& a = arms[k];
       if (a.stopped) continue;
       lc.tcp_port = servers[k]->tcp_port();
-      MeasurePoint(lc, n, any, retries, pin, labels[k], &a.curve.points, &a.attempts);
+      MeasurePoint(lc, n, any, rule, pin, labels[k], &a.curve.points, &a.attempts, &a.stalls);
       const LoadgenResult& r = a.curve.points.back();
       a.fails = Meets(r, any) ? 0 : a.fails + 1;
       if (!r.error.empty() || a.fails >= patience) a.stopped = true;
@@ -247,8 +275,8 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       const int mid = lo == 0 ? std::max(1, hi / 2) : (lo + hi) / 2;
       if (mid == lo || mid == hi || a.Passes(mid, full)) continue;
       lc.tcp_port = servers[k]->tcp_port();
-      MeasurePoint(lc, mid, full, retries, pin, labels[k] + " bisect", &a.curve.points,
-                   &a.attempts);
+      MeasurePoint(lc, mid, full, rule, pin, labels[k] + " bisect", &a.curve.points,
+                   &a.attempts, &a.stalls);
     }
   }
   Curve out[2];
@@ -262,12 +290,14 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
     for (size_t i : order) {
       out[k].points.push_back(arms[k].curve.points[i]);
       out[k].attempts.push_back(arms[k].attempts[i]);
+      out[k].stalls.push_back(arms[k].stalls[i]);
     }
     Curve& c = out[k];
     c.capacity = Knee(c.points, full);
     c.capacity_any = Knee(c.points, any);
     c.capacity_strict = Knee(c.points, full, /*strict=*/true);
     for (int at : c.attempts) c.retries += at > 0;
+    for (bool st : c.stalls) c.host_stalls += st;
   }
   batched.Shutdown();
   unbatched.Shutdown();
@@ -280,12 +310,14 @@ proto::ServerBenchCurve CurveMessage(const Curve& c) {
   out.set_capacity_robots_degraded_allowed(c.capacity_any);
   out.set_capacity_robots_strict(c.capacity_strict);
   out.set_retries(c.retries);
+  out.set_host_stalls(c.host_stalls);
   CapacityCriteria full;
   full.max_degraded_fraction = 0.001;
   for (size_t i = 0; i < c.points.size(); ++i) {
     proto::LoadgenPoint* p = out.add_points();
     *p = PointMessage(c.points[i]);
     if (i < c.attempts.size()) p->set_attempt(c.attempts[i]);
+    if (i < c.stalls.size() && c.stalls[i]) p->set_host_stall(true);
     if (c.points[i].robots == c.capacity && Meets(c.points[i], full)) {
       out.set_capacity_p99_ms(p->p99_ms());
       out.set_capacity_server_p99_ms(p->server_p99_ms());
@@ -305,7 +337,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
   const cli::VerbUsage usage{
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
-      "       [--threads 1] [--patience 2]",
+      "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
@@ -324,6 +356,12 @@ int RunServerBench(const std::vector<std::string>& argv) {
     return cli::UsageError(usage, "--bisect must be in 0..8, got " + std::to_string(flags.bisect()));
   if (flags.patience() < 1 || flags.patience() > 10)
     return cli::UsageError(usage, "--patience must be in 1..10, got " + std::to_string(flags.patience()));
+  if (!(flags.host_stall_ms() >= 0 && flags.host_stall_ms() <= 1000))
+    return cli::UsageError(usage, "--host_stall_ms must be in [0, 1000] (0 = off), got " +
+                                      std::to_string(flags.host_stall_ms()));
+  if (flags.stall_retries() < 0 || flags.stall_retries() > 5)
+    return cli::UsageError(usage, "--stall_retries must be in 0..5, got " +
+                                      std::to_string(flags.stall_retries()));
   if (flags.threads() < 1 || flags.threads() > 64)
     return cli::UsageError(usage, "--threads must be in 1..64, got " + std::to_string(flags.threads()));
   if (flags.pin() != "auto" && flags.pin() != "on" && flags.pin() != "off")
@@ -365,7 +403,13 @@ int RunServerBench(const std::vector<std::string>& argv) {
   head.set_trained_model(!model_path.empty());
   head.set_seconds_per_point(seconds);
   head.set_runs(runs);
+  RetryRule rule;
+  rule.retries = flags.retries();
+  rule.host_stall_us = 1000 * flags.host_stall_ms();
+  rule.stall_retries = flags.stall_retries();
   head.set_retries(flags.retries());
+  head.set_host_stall_ms(flags.host_stall_ms());
+  head.set_stall_retries(flags.stall_retries());
   head.set_loadgen_pinned(pin.on);
   head.set_pin_note(pin.note);
   head.set_load_before(LoadAverage());
@@ -410,8 +454,8 @@ int RunServerBench(const std::vector<std::string>& argv) {
                    key.c_str(), run + 1, runs, rm->load_before().c_str(), max_batch);
       const Roofline before = MeasureRoofline(*policy, opts, max_batch, 2.0);
       const auto [batched, unbatched] =
-          RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, flags.retries(),
-                  flags.bisect(), flags.patience(), pin, key);
+          RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, rule, flags.bisect(),
+                  flags.patience(), pin, key);
       pin.Apply(pin.server);
       const Roofline after = MeasureRoofline(*policy, opts, max_batch, 2.0);
       // The machine's load drifts; the mean of before and after is the baseline.
