@@ -25,13 +25,15 @@
 
 #include <algorithm>
 #include <chrono>
-#include <ctime>
+#include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
-#include <utility>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "models/policy.h"
 #include "proto/cli.pb.h"
@@ -119,6 +121,34 @@ void PrintPoint(const LoadgenResult& r, void* label) {
                static_cast<unsigned long long>(r.shed),
                static_cast<unsigned long long>(r.deadline_exceeded), 100 * r.degraded_fraction(),
                r.mean_batch_rows, r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us);
+}
+
+// The host's wake-up punctuality (proto HostJitter): one thread, 2 ms ticks, `seconds` long.
+proto::HostJitter MeasureHostJitter(double seconds) {
+  std::vector<double> late;
+  const auto t0 = Clock::now();
+  auto next = t0;
+  const auto period = std::chrono::microseconds(2000);
+  while (Clock::now() - t0 < std::chrono::duration<double>(seconds)) {
+    next += period;
+    std::this_thread::sleep_until(next);
+    const auto now = Clock::now();
+    late.push_back(std::chrono::duration<double, std::micro>(now - next).count());
+    if (now > next + 25 * period) next = now;  // after a long stall, do not burst to catch up
+  }
+  proto::HostJitter j;
+  j.set_seconds(seconds);
+  j.set_wakeups(static_cast<double>(late.size()));
+  if (late.empty()) return j;
+  std::sort(late.begin(), late.end());
+  auto q = [&](double p) { return late[std::min(late.size() - 1, static_cast<size_t>(p * late.size()))]; };
+  j.set_p50_us(std::round(q(0.5)));
+  j.set_p99_us(std::round(q(0.99)));
+  j.set_p999_us(std::round(q(0.999)));
+  j.set_max_us(std::round(late.back()));
+  j.set_over_2ms(static_cast<double>(std::count_if(late.begin(), late.end(), [](double v) { return v > 2000; })));
+  j.set_over_5ms(static_cast<double>(std::count_if(late.begin(), late.end(), [](double v) { return v > 5000; })));
+  return j;
 }
 
 std::string LoadAverage() {
@@ -337,7 +367,8 @@ int RunServerBench(const std::vector<std::string>& argv) {
   const cli::VerbUsage usage{
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
-      "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]",
+      "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]\n"
+      "       [--jitter_s 10]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
@@ -359,6 +390,8 @@ int RunServerBench(const std::vector<std::string>& argv) {
   if (!(flags.host_stall_ms() >= 0 && flags.host_stall_ms() <= 1000))
     return cli::UsageError(usage, "--host_stall_ms must be in [0, 1000] (0 = off), got " +
                                       std::to_string(flags.host_stall_ms()));
+  if (!(flags.jitter_s() >= 0 && flags.jitter_s() <= 600))
+    return cli::UsageError(usage, "--jitter_s must be in [0, 600], got " + std::to_string(flags.jitter_s()));
   if (flags.stall_retries() < 0 || flags.stall_retries() > 5)
     return cli::UsageError(usage, "--stall_retries must be in 0..5, got " +
                                       std::to_string(flags.stall_retries()));
@@ -418,6 +451,15 @@ int RunServerBench(const std::vector<std::string>& argv) {
     const std::time_t t = std::time(nullptr);
     std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
     head.set_started_utc(buf);
+  }
+  if (flags.jitter_s() > 0) {
+    pin.Apply(pin.loadgen);
+    std::fprintf(stderr, "host wake-up jitter: %.0f s of 2 ms sleeps...\n", flags.jitter_s());
+    *head.mutable_host_jitter() = MeasureHostJitter(flags.jitter_s());
+    const auto& j = head.host_jitter();
+    std::fprintf(stderr, "host wake-up jitter: p50 %.0f us, p99 %.0f, p999 %.0f, max %.0f; %.0f of %.0f over 2 ms, %.0f over 5 ms\n",
+                 j.p50_us(), j.p99_us(), j.p999_us(), j.max_us(), j.over_2ms(), j.wakeups(), j.over_5ms());
+    pin.Apply(pin.server);
   }
   proto::ServerBenchCriteria* criteria = head.mutable_criteria();
   criteria->set_p99_ms(10);
