@@ -15,6 +15,7 @@ namespace morphd::clients {
 obs::Measurement ToMeasurement(const RobotState& state) {
   obs::Measurement m;
   for (int i = 0; i < 4; ++i) m.quaternion[i] = state.quaternion[i];
+  for (int i = 0; i < 3; ++i) m.gyro[i] = state.gyro[i];
   m.q = state.q;
   m.dq = state.dq;
   return m;

@@ -20,7 +20,8 @@ std::string ValidateArchitecture(const proto::ModelArchitecture& a) {
            std::to_string(obs::kLayoutVersion);
   if (a.history_length() != obs::kHistoryLength)
     return bad("history_length", a.history_length(), "4 (proto/observation.h)");
-  if (a.step_dim() != obs::kStepDim) return bad("step_dim", a.step_dim(), "51");
+  if (a.step_dim() != obs::kStepDim)
+    return bad("step_dim", a.step_dim(), std::to_string(obs::kStepDim).c_str());
   if (a.profile_dim() != obs::kProfileDim) return bad("profile_dim", a.profile_dim(), "9");
   if (a.gait_dim() != obs::kGaitDim) return bad("gait_dim", a.gait_dim(), "3");
   if (a.command_dim() != obs::kCommandDim) return bad("command_dim", a.command_dim(), "3");
@@ -47,6 +48,11 @@ int64_t Layout::step_macs() const {
 int64_t Layout::begin_macs() const {
   return int64_t{hist_len} * 3 * hidden * (step_dim + hidden) + profile_embed * profile_dim +
          gait_embed * gait_dim + int64_t{cond_dim} * width;
+}
+
+proto::ModelArchitecture StampLayout(proto::ModelArchitecture arch) {
+  arch.set_layout_version(arch.layout_version());
+  return arch;
 }
 
 Layout MakeLayout(const proto::ModelArchitecture& a) {

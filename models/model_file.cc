@@ -11,6 +11,7 @@
 
 #include "models/layout.h"
 #include "models/schedule.h"
+#include "proto/observation.h"
 
 namespace morphd::models {
 namespace {
@@ -111,6 +112,11 @@ std::string ValidateModelFile(const proto::ModelFile& f) {
     return "format_version " + std::to_string(f.format_version()) + " is not " +
            std::to_string(kModelFormatVersion);
   if (!f.has_architecture()) return "no architecture";
+  if (!f.architecture().has_layout_version())
+    return "architecture has no layout_version: the file is from before observation layout " +
+           std::to_string(obs::kLayoutVersion) +
+           " (layout 1: 51 values per history step, no trunk angular velocity); retrain it on "
+           "a dataset collected by this build";
   if (std::string e = ValidateArchitecture(f.architecture()); !e.empty()) return e;
   try {
     Schedule s(f.schedule());

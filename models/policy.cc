@@ -128,7 +128,7 @@ proto::ModelFile ModelFileFromParams(const proto::ModelArchitecture& arch,
   const Layout L = MakeLayout(arch);
   proto::ModelFile f;
   f.set_format_version(kModelFormatVersion);
-  *f.mutable_architecture() = arch;
+  *f.mutable_architecture() = StampLayout(arch);
   f.mutable_schedule();  // defaults
   auto* n = f.mutable_normalization();
   for (int i = 0; i < L.input_dim; ++i) {

@@ -166,7 +166,7 @@ double EmaDecay(int64_t step, double max_decay) {
 
 Trainer::Trainer(const proto::ModelArchitecture& arch, const proto::DiffusionSchedule& schedule,
                  const proto::TrainConfig& config, TrainData data)
-    : arch_(arch),
+    : arch_(StampLayout(arch)),
       schedule_config_(schedule),
       config_(config),
       layout_(MakeLayout(arch)),

@@ -48,7 +48,7 @@ using ParamVector = std::vector<float, Aligned64<float>>;
 
 // Training arrays in physical units. Column j is one sample.
 struct TrainData {
-  Eigen::MatrixXf inputs;   // input_dim (219) x N: history (204), profile (9), command (3), gait (3)
+  Eigen::MatrixXf inputs;   // input_dim (231) x N: history (216), profile (9), command (3), gait (3)
   Eigen::MatrixXf actions;  // action_dim (12) x N: rad, relative to the default posture
   // Appends one sample.
   void Add(const obs::PolicyInput& in, std::span<const float, obs::kActionDim> action);

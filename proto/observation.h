@@ -2,12 +2,14 @@
 // simulator, the dataset collector, the clients and the policy all build it with this code.
 // Its version travels in the session set-up; bump kLayoutVersion on any change.
 //
-// One history step (kStepDim = 51 floats), at control tick t:
+// Layout 2 (since 2026-12-17; layout 1 had no trunk angular velocity, 51 floats a step).
+// One history step (kStepDim = 54 floats), at control tick t:
 //   [ 0,  3) projected gravity in the trunk frame (unit vector; (0,0,-1) when level)
-//   [ 3, 15) joint velocities, rad/s, joint order of proto/joints.h
-//   [15, 27) joint positions minus the robot's default posture, rad
-//   [27, 39) the action applied at tick t-1 (a_{t-1}), rad relative to the default posture
-//   [39, 51) the action applied at tick t-2 (a_{t-2})
+//   [ 3,  6) trunk angular velocity in the trunk frame, rad/s (the IMU's gyroscope)
+//   [ 6, 18) joint velocities, rad/s, joint order of proto/joints.h
+//   [18, 30) joint positions minus the robot's default posture, rad
+//   [30, 42) the action applied at tick t-1 (a_{t-1}), rad relative to the default posture
+//   [42, 54) the action applied at tick t-2 (a_{t-2})
 // The history is kHistoryLength = 4 steps, oldest first: [s_{t-3}, s_{t-2}, s_{t-1}, s_t].
 // An action is 12 joint targets in rad relative to the default posture (no scaling).
 #pragma once
@@ -20,20 +22,21 @@
 
 namespace morphd::obs {
 
-inline constexpr int kLayoutVersion = 1;
+inline constexpr int kLayoutVersion = 2;
 inline constexpr int kHistoryLength = 4;
 inline constexpr int kGravity = 0;
-inline constexpr int kJointVel = 3;
+inline constexpr int kAngVel = 3;
+inline constexpr int kJointVel = kAngVel + 3;
 inline constexpr int kJointPos = kJointVel + kNumJoints;
 inline constexpr int kLastAction = kJointPos + kNumJoints;
 inline constexpr int kPrevAction = kLastAction + kNumJoints;
-inline constexpr int kStepDim = kPrevAction + kNumJoints;  // 51
-inline constexpr int kHistoryDim = kHistoryLength * kStepDim;  // 204
+inline constexpr int kStepDim = kPrevAction + kNumJoints;  // 54
+inline constexpr int kHistoryDim = kHistoryLength * kStepDim;  // 216
 inline constexpr int kActionDim = kNumJoints;  // 12
 inline constexpr int kProfileDim = 9;          // Table I, order of proto RobotProfile
 inline constexpr int kCommandDim = 3;          // vx (m/s), vy (m/s), wz (rad/s), trunk frame
 inline constexpr int kGaitDim = 3;             // theta = (phase, offset, bound)
-static_assert(kStepDim == 51 && kHistoryDim == 204);
+static_assert(kStepDim == 54 && kHistoryDim == 216);
 
 using Action = std::array<float, kActionDim>;
 
@@ -48,6 +51,7 @@ struct PolicyInput {
 // What a robot measures at one tick, before it becomes a history step.
 struct StepState {
   std::array<float, 3> gravity{0.f, 0.f, -1.f};  // projected gravity, trunk frame
+  std::array<float, 3> ang_vel{};                // trunk angular velocity, trunk frame, rad/s
   std::array<float, kNumJoints> joint_vel{};     // rad/s
   std::array<float, kNumJoints> joint_pos_rel{}; // rad, position minus default posture
 };
@@ -56,6 +60,7 @@ struct StepState {
 // low-level link (clients/) give it.
 struct Measurement {
   std::array<double, 4> quaternion{1, 0, 0, 0};  // trunk orientation in the world, (w, x, y, z), unit
+  std::array<double, 3> gyro{};                  // trunk angular velocity in the trunk frame, rad/s
   std::array<double, kNumJoints> q{};            // joint angles, rad, joint order of proto/joints.h
   std::array<double, kNumJoints> dq{};           // joint velocities, rad/s
 };
@@ -69,6 +74,7 @@ inline StepState MeasureStep(const Measurement& m, std::span<const double, kNumJ
   const double w = m.quaternion[0], x = m.quaternion[1], y = m.quaternion[2], z = m.quaternion[3];
   s.gravity = {static_cast<float>(-2 * (x * z - w * y)), static_cast<float>(-2 * (y * z + w * x)),
                static_cast<float>(-(1 - 2 * (x * x + y * y)))};
+  for (int i = 0; i < 3; ++i) s.ang_vel[i] = static_cast<float>(m.gyro[i]);
   for (int j = 0; j < kNumJoints; ++j) {
     s.joint_vel[j] = static_cast<float>(m.dq[j]);
     s.joint_pos_rel[j] = static_cast<float>(m.q[j] - default_q[j]);
@@ -112,6 +118,7 @@ class HistoryBuilder {
  private:
   void WriteStep(const StepState& s, std::array<float, kStepDim>& out) const {
     std::memcpy(out.data() + kGravity, s.gravity.data(), sizeof(float) * 3);
+    std::memcpy(out.data() + kAngVel, s.ang_vel.data(), sizeof(float) * 3);
     std::memcpy(out.data() + kJointVel, s.joint_vel.data(), sizeof(float) * kNumJoints);
     std::memcpy(out.data() + kJointPos, s.joint_pos_rel.data(), sizeof(float) * kNumJoints);
     std::memcpy(out.data() + kLastAction, last_.data(), sizeof(float) * kNumJoints);

@@ -279,6 +279,7 @@ void World::FillReading() {
   // The observation step, by the function the robot daemon uses (proto/observation.h).
   obs::Measurement m;
   m.quaternion = {r.base_quat.w(), r.base_quat.x(), r.base_quat.y(), r.base_quat.z()};
+  m.gyro = {r.base_ang_vel_body.x(), r.base_ang_vel_body.y(), r.base_ang_vel_body.z()};
   m.q = r.q;
   m.dq = r.qd;
   r.step = obs::MeasureStep(m, q_default_);

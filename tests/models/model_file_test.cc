@@ -122,9 +122,16 @@ TEST_F(ModelFileTest, RefusesMismatchedContent) {
     ExpectRefused(EncodeModelFile(f), "layout_version 99 does not match");
   }
   {
+    // A file written before layout 2 carries no layout_version (1 was the default then).
+    proto::ModelFile f = good;
+    ASSERT_TRUE(f.architecture().has_layout_version());  // the trainer writes it
+    f.mutable_architecture()->clear_layout_version();
+    ExpectRefused(EncodeModelFile(f), "from before observation layout 2");
+  }
+  {
     proto::ModelFile f = good;
     f.mutable_normalization()->mutable_input_std()->RemoveLast();
-    ExpectRefused(EncodeModelFile(f), "normalization.input has 219 means and 218 stds");
+    ExpectRefused(EncodeModelFile(f), "normalization.input has 231 means and 230 stds");
   }
   {
     proto::ModelFile f = good;

@@ -14,6 +14,7 @@ using ObservationTest = testing::LogCheckedTest;
 StepState MakeState(float v) {
   StepState s;
   s.gravity = {0.f, v, -1.f};
+  s.ang_vel = {v, 2 * v, -v};
   s.joint_vel.fill(v);
   s.joint_pos_rel.fill(-v);
   return s;
@@ -50,11 +51,25 @@ TEST_F(ObservationTest, JointsAreMeasuredFromTheDefaultPosture) {
   }
 }
 
-TEST_F(ObservationTest, LayoutMatchesThePaper) {
-  EXPECT_EQ(kStepDim, 3 + 12 + 12 + 24);
-  EXPECT_EQ(kHistoryDim, 4 * 51);
-  EXPECT_EQ(kLastAction, 27);
-  EXPECT_EQ(kPrevAction, 39);
+TEST_F(ObservationTest, GyroIsTheTrunkAngularVelocityAsMeasured) {
+  std::array<double, kNumJoints> zero{};
+  Measurement m;
+  m.gyro = {0.25, -1.5, 0.75};
+  const StepState st = MeasureStep(m, zero);
+  EXPECT_FLOAT_EQ(st.ang_vel[0], 0.25f);
+  EXPECT_FLOAT_EQ(st.ang_vel[1], -1.5f);
+  EXPECT_FLOAT_EQ(st.ang_vel[2], 0.75f);
+}
+
+TEST_F(ObservationTest, LayoutIsThePapersWithTheTrunkRate) {
+  // Layout 2: gravity 3, trunk angular velocity 3, joint vel 12, joint pos 12, two actions.
+  EXPECT_EQ(kLayoutVersion, 2);
+  EXPECT_EQ(kAngVel, 3);
+  EXPECT_EQ(kJointVel, 6);
+  EXPECT_EQ(kStepDim, 3 + 3 + 12 + 12 + 24);
+  EXPECT_EQ(kHistoryDim, 4 * 54);
+  EXPECT_EQ(kLastAction, 30);
+  EXPECT_EQ(kPrevAction, 42);
 }
 
 TEST_F(ObservationTest, HistoryRollsOldestFirstWithLastTwoActions) {
@@ -73,6 +88,9 @@ TEST_F(ObservationTest, HistoryRollsOldestFirstWithLastTwoActions) {
   // Newest step is s_3, carrying a_{t-1} = a2 and a_{t-2} = a1.
   const float* newest = out.data() + 3 * kStepDim;
   EXPECT_EQ(newest[kGravity + 1], 3.f);
+  EXPECT_EQ(newest[kAngVel], 3.f);
+  EXPECT_EQ(newest[kAngVel + 1], 6.f);
+  EXPECT_EQ(newest[kAngVel + 2], -3.f);
   EXPECT_EQ(newest[kJointVel], 3.f);
   EXPECT_EQ(newest[kJointPos + 11], -3.f);
   EXPECT_EQ(newest[kLastAction], 2.f);

@@ -117,14 +117,14 @@ TEST_F(WireTest, ReadmeVectorsAreWhatTheCodeWrites) {
   p->set_abduction_mass(0.51);
   p->set_thigh_mass(0.89);
   p->set_shank_mass(0.16);
-  h->set_layout_version(1);
+  h->set_layout_version(2);
   h->set_robot_name("go1");
   std::string frame;
   AppendFrame(m, &frame);
   EXPECT_EQ(Hex(frame),
             "000000630a61080112036b61741a51099a9999999999d93f11a4703d0ad7a3c03f197b14ae47e17ab43f"
             "21713d0ad7a370cd3f29b81e85eb51b8ce3f3133333333333313403952b81e85eb51e03f417b14ae47e1"
-            "7aec3f497b14ae47e17ac43f28013203676f31");
+            "7aec3f497b14ae47e17ac43f28023203676f31");
   proto::Observation o;
   o.set_sequence(1);
   o.set_client_send_time_us(1000);

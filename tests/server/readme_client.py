@@ -89,7 +89,7 @@ GO1 = [0.40, 0.13, 0.08, 0.23, 0.24, 4.80, 0.51, 0.89, 0.16]  # RobotProfile fie
 def hello(credential):
     profile = b"".join(f_double(i + 1, v) for i, v in enumerate(GO1))
     h = (f_varint(1, 1) + f_bytes(2, b"readme-client.py") + f_bytes(3, profile) +
-         f_bytes(4, credential.encode()) + f_varint(5, 1) + f_bytes(6, b"go1"))
+         f_bytes(4, credential.encode()) + f_varint(5, 2) + f_bytes(6, b"go1"))
     return f_bytes(1, h)  # ControlMessage.hello = 1
 
 def frame(msg):
@@ -119,10 +119,11 @@ def seal(kind, session_id, key_bytes, payload):
 def observation(seq):
     history = []
     for t in range(4):
-        step = [0.0] * 51
+        step = [0.0] * 54                   # observation layout 2 (proto/README.md)
         step[2] = -1.0                      # projected gravity (0, 0, -1)
+        step[5] = 0.05                      # trunk angular velocity: a slow turn left
         for j in range(12):
-            step[15 + j] = 0.01 * (j - 6)   # joint positions minus default
+            step[18 + j] = 0.01 * (j - 6)   # joint positions minus default
         history += step
     return (f_varint(1, seq) + f_varint(2, 1000 + seq) + f_packed_floats(3, history) +
             f_packed_floats(4, [0.5, 0.0, 0.0]) + f_packed_floats(5, [0.5, 0.0, 0.0]))

@@ -290,10 +290,11 @@ TEST_F(ServerTest, AuthenticatedBadContentGetsInvalidObservation) {
   };
   auto o = RandomObservation(0, 1);
   o.mutable_history()->RemoveLast();
-  expect_invalid(o, "history has 203 values, expected 204");
+  expect_invalid(o, "history has " + std::to_string(obs::kHistoryDim - 1) + " values, expected " +
+                        std::to_string(obs::kHistoryDim));
   o = RandomObservation(0, 1);
   o.add_history(0.f);
-  expect_invalid(o, "history has 205 values");
+  expect_invalid(o, "history has " + std::to_string(obs::kHistoryDim + 1) + " values");
   o = RandomObservation(0, 1);
   o.clear_command();
   expect_invalid(o, "command has 0 values");

@@ -32,6 +32,7 @@ TEST_P(ObservationAgreementTest, SimulatorAndDaemonSeeTheSameStep) {
   clients::RobotState packet;
   packet.quaternion = {static_cast<float>(r.base_quat.w()), static_cast<float>(r.base_quat.x()),
                        static_cast<float>(r.base_quat.y()), static_cast<float>(r.base_quat.z())};
+  for (int i = 0; i < 3; ++i) packet.gyro[i] = static_cast<float>(r.base_ang_vel_body[i]);
   for (int j = 0; j < kNumJoints; ++j) {
     packet.q[j] = static_cast<float>(r.q[j]);
     packet.dq[j] = static_cast<float>(r.qd[j]);
@@ -40,8 +41,12 @@ TEST_P(ObservationAgreementTest, SimulatorAndDaemonSeeTheSameStep) {
       obs::MeasureStep(clients::ToMeasurement(packet), DefaultJointAngles(config.robot));
   const obs::StepState& sim = r.step;
   EXPECT_GT(std::abs(sim.gravity[0]), 0.05f);  // the slope really tilts the trunk
+  EXPECT_GT(std::abs(sim.ang_vel[0]) + std::abs(sim.ang_vel[1]) + std::abs(sim.ang_vel[2]), 1e-3f)
+      << "the swinging legs really turn the trunk";
   // Equal up to the float32 rounding of the wire (a few ulps of values of order 1 .. 10).
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(daemon.gravity[i], sim.gravity[i], 1e-6) << i;
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(daemon.ang_vel[i], sim.ang_vel[i], 1e-6 * (1 + std::abs(sim.ang_vel[i]))) << i;
   for (int j = 0; j < kNumJoints; ++j) {
     EXPECT_NEAR(daemon.joint_pos_rel[j], sim.joint_pos_rel[j], 1e-6) << j;
     EXPECT_NEAR(daemon.joint_vel[j], sim.joint_vel[j], 1e-5 * (1 + std::abs(sim.joint_vel[j]))) << j;
