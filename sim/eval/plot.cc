@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 namespace morphd::eval {
@@ -180,6 +181,23 @@ double NiceTickStep(double span) {
   for (double m : {1.0, 2.0, 5.0, 10.0})
     if (m * p >= raw) return m * p;
   return 10 * p;
+}
+
+std::string TickCsv(const std::vector<TickRecord>& ticks) {
+  std::ostringstream o;
+  o << "time_s,cmd_vx,cmd_vy,cmd_wz,gait,vx,vy,wz,roll,pitch,yaw,height_m,"
+       "contact_fl,contact_fr,contact_rl,contact_rr,fallen\n";
+  char line[320];
+  for (const TickRecord& t : ticks) {
+    std::snprintf(line, sizeof line,
+                  "%.3f,%.3f,%.3f,%.3f,%s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%d,%d,%d,%d\n",
+                  t.time, t.command[0], t.command[1], t.command[2], std::string(GaitName(t.gait)).c_str(),
+                  t.lin_vel_body.x(), t.lin_vel_body.y(), t.ang_vel_body.z(), t.rpy.x(),
+                  t.rpy.y(), t.rpy.z(), t.base_height, int(t.contact[0]), int(t.contact[1]),
+                  int(t.contact[2]), int(t.contact[3]), int(t.fallen));
+    o << line;
+  }
+  return o.str();
 }
 
 }  // namespace morphd::eval

@@ -19,6 +19,11 @@ std::string VelocitySvg(const std::vector<TickRecord>& ticks, const std::string&
 // pace blue, as in the paper).
 std::string ContactSvg(const std::vector<TickRecord>& ticks, const std::string& title);
 
+// The tick log as CSV, one row per tick with a header: time, command, measured body velocity,
+// roll/pitch/yaw, height, the four contacts, fallen. For looking at an episode in a spreadsheet
+// or a plotting tool (what happened to the trunk through a fault, say).
+std::string TickCsv(const std::vector<TickRecord>& ticks);
+
 // Shared by the SVG writers (here and app/report_figures.cc): text escaped for SVG/XML, and
 // the axis tick step of 1, 2 or 5 x 10^k that gives about four ticks over `span` (1 if span <= 0).
 std::string SvgEscape(const std::string& s);

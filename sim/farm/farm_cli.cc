@@ -77,6 +77,7 @@ int RunFarmVerb(const std::vector<std::string>& argv) {
         if (ch == '#') ch = '_';
       ok = WriteFile(config.plots() + "_tracking_" + file + ".svg",
                      eval::VelocitySvg(r.log, "farm " + r.name + " (" + report.clock + ")")) && ok;
+      ok = WriteFile(config.plots() + "_log_" + file + ".csv", eval::TickCsv(r.log)) && ok;
     }
   }
   return ok ? 0 : 1;

@@ -5,8 +5,8 @@
 # (SIGTERM) at 8.5 s and replaced. The drill exits 0 only if no robot fell, every event moved
 # at least one robot, each moved robot had an answer from another replica within the bound,
 # the drained replica exited 0 by itself and both restarts said ready.
-# The bound is the watchdog's hold_s (0.2 s: a robot answered within it never starts to crouch)
-# times MORPHD_TEST_TIME_SCALE (sanitizers, loaded machines). The port is drawn from the shell's
+# The bound is 0.2 s (twice the watchdog's hold_s: a robot answered within it has at most begun
+# to settle, and blends straight back) times MORPHD_TEST_TIME_SCALE (sanitizers, loaded machines). The port is drawn from the shell's
 # pid so that two checkouts' suites on one machine do not collide.
 # Usage: drill_short.sh path/to/morphd [extra drill flags]
 set -eu

@@ -142,12 +142,15 @@ TEST_F(SafetyTest, WatchdogHoldsRampsToCrouchAndBlendsBack) {
     EXPECT_EQ(s.state(), SafetyState::kHold) << i;
     EXPECT_EQ(c.q, active.q);
   }
-  // Then the ramp: first back to the standing posture over settle_s (0.3 s = 15 ticks; the
-  // held hip offset goes away), then to the crouch over ramp_s (1 s = 50 ticks).
+  // Then the ramp: first back to the standing posture over settle_s (0.05 s: at 0.02 s 40 % of
+  // the way, at 0.04 s 80 %; the held hip offset goes away), then to the crouch over ramp_s
+  // (1 s = 50 ticks), which at 0.06 s has gone 1 % of the way (hip 0.35, knee 0.7 rad).
   Run(s, 1, nullptr);
   EXPECT_EQ(s.state(), SafetyState::kRampToSafe);
-  Run(s, 15, nullptr);
-  for (int j = 0; j < kNumJoints; ++j) EXPECT_NEAR(s.command().q[j], s.default_pose()[j], 1e-9);
+  Run(s, 1, nullptr);
+  EXPECT_NEAR(s.command().q[1], active.q[1] + 0.4 * (s.default_pose()[1] - active.q[1]), 1e-6);
+  Run(s, 2, nullptr);
+  for (int j = 0; j < kNumJoints; ++j) EXPECT_NEAR(s.command().q[j], s.default_pose()[j], 0.008);
   Run(s, 25, nullptr);
   const int knee = JointIndex(Leg::kRL, JointKind::kKnee);
   const double mid = s.command().q[knee];

@@ -31,6 +31,21 @@ int Count(const std::string& s, const std::string& what) {
   return n;
 }
 
+TEST_F(PlotTest, TickCsvHasAHeaderAndOneRowPerTickWithItsValues) {
+  std::vector<TickRecord> ticks = Ticks();
+  ticks[51].rpy.x() = -0.25;
+  ticks[51].fallen = true;
+  const std::string csv = TickCsv(ticks);
+  EXPECT_EQ(Count(csv, "\n"), 101);  // header + 100 ticks
+  EXPECT_EQ(csv.rfind("time_s,cmd_vx,cmd_vy,cmd_wz,gait,vx,vy,wz,roll,", 0), 0u);
+  // tick 51: t 1.02 s, pronk, vx 0.4, roll -0.25, contacts FL (51 % 10 = 1 < 5), RL, fallen
+  EXPECT_NE(csv.find("\n1.020,0.500,0.000,0.000,pronk,0.4000,0.0000,0.0000,-0.2500,0.0000,0.0000,"
+                     "0.0000,1,0,1,0,1\n"),
+            std::string::npos)
+      << csv.substr(0, 400);
+  EXPECT_EQ(TickCsv({}), csv.substr(0, csv.find('\n') + 1));  // no ticks: the header alone
+}
+
 TEST_F(PlotTest, VelocityPlotHasThreePanelsWithCommandAndMeasurement) {
   const std::string svg = VelocitySvg(Ticks(), "go1 <trot>");
   EXPECT_EQ(svg.rfind("<svg", 0), 0u);

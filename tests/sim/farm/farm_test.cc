@@ -152,7 +152,7 @@ TEST_F(FarmTest, InjectedLossIsCountedLostAndReproducible) {
     EXPECT_GT(r.lost, 10u);   // 20 % of 150: about 30
     EXPECT_LT(r.lost, 55u);
     EXPECT_GT(r.holds, 3u);   // each loss after the stand-up holds the last targets
-    EXPECT_EQ(r.crouches, 0u);  // never 10 losses in a row (hold_s 0.2 s)
+    EXPECT_EQ(r.crouches, 0u);  // never 5 losses in a row (hold_s 0.1 s)
     // Seeded: the same losses on the same ticks, the same watchdog story.
     EXPECT_EQ(b.robots[i].lost, r.lost);
     EXPECT_EQ(b.robots[i].holds, r.holds);
