@@ -131,13 +131,23 @@ int RunTrain(const std::vector<std::string>& args) {
     proto::ModelArchitecture arch = cmd.arch();
     if (cmd.bc()) arch.set_diffusion(false);
     Trainer trainer(arch, cmd.schedule(), cmd.train(), std::move(data));
+    std::string warm_note;
+    if (!cmd.init().empty()) {
+      const proto::ModelFile init = LoadModelFile(cmd.init());
+      warm_note = ", warm-started from " + Policy::FromModelFile(init)->identity() + " (" +
+                  std::to_string(init.provenance().train_steps()) + " steps)";
+      if (cmd.resume().empty()) {
+        trainer.WarmStart(init);
+        log->info("warm start from {}: {}", cmd.init(), warm_note.substr(2));
+      }
+    }
     if (!cmd.resume().empty()) {
       trainer.Resume(cmd.resume());
       log->info("resumed from {} at step {}", cmd.resume(), trainer.step());
     }
     trainer.Run();
     proto::ModelFile f = trainer.Export();
-    f.mutable_provenance()->set_note("trained on " + source);
+    f.mutable_provenance()->set_note("trained on " + source + warm_note);
     SaveModelFile(cmd.out(), f);
     auto policy = Policy::FromModelFile(f);
     std::printf("wrote %s: %s, %lld steps, train loss %.5f, validation loss %.5f\n",

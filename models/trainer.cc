@@ -466,6 +466,73 @@ proto::ModelFile Trainer::Export() const {
   return f;
 }
 
+void Trainer::WarmStart(const proto::ModelFile& model) {
+  const Layout& L = layout_;
+  if (step_ != 0) throw ModelFileError("warm start: only before the first step");
+  const Layout F = MakeLayout(model.architecture());
+  auto what = [](const Layout& l) {
+    return std::string(l.diffusion ? "DDPM" : "BC") + ", " + std::to_string(l.tensors.size()) +
+           " tensors, " + std::to_string(l.total) + " weights, input " +
+           std::to_string(l.input_dim);
+  };
+  bool same = F.diffusion == L.diffusion && F.total == L.total && F.input_dim == L.input_dim &&
+              F.tensors.size() == L.tensors.size();
+  for (size_t i = 0; same && i < L.tensors.size(); ++i)
+    same = F.tensors[i].name == L.tensors[i].name && F.tensors[i].rows == L.tensors[i].rows &&
+           F.tensors[i].cols == L.tensors[i].cols;
+  if (!same)
+    throw ModelFileError("warm start: the model's architecture (" + what(F) +
+                         ") is not this trainer's (" + what(L) + ")");
+  if (model.architecture().diffusion() &&
+      model.schedule().prediction() != schedule_config_.prediction())
+    throw ModelFileError("warm start: the model predicts " +
+                         proto::DiffusionSchedule::Prediction_Name(model.schedule().prediction()) +
+                         ", this trainer " + proto::DiffusionSchedule::Prediction_Name(schedule_config_.prediction()));
+  if (model.tensors_size() != static_cast<int>(L.tensors.size()))
+    throw ModelFileError("warm start: the model has " + std::to_string(model.tensors_size()) +
+                         " tensors, the architecture " + std::to_string(L.tensors.size()));
+  ParamVector w(L.total);
+  for (size_t i = 0; i < L.tensors.size(); ++i) {
+    const TensorSpec& s = L.tensors[i];
+    const proto::Tensor& t = model.tensors(static_cast<int>(i));
+    if (t.name() != s.name || t.data_size() != static_cast<int>(s.size()))
+      throw ModelFileError("warm start: tensor " + std::to_string(i) + " is " + t.name() + " (" +
+                           std::to_string(t.data_size()) + " values), expected " + s.name +
+                           " (" + std::to_string(s.size()) + ")");
+    std::copy(t.data().begin(), t.data().end(), w.begin() + static_cast<std::ptrdiff_t>(s.offset));
+  }
+  for (float x : w)
+    if (!std::isfinite(x)) throw ModelFileError("warm start: the model holds non-finite weights");
+  SetNormalization(model.normalization(), "warm start: the model's");
+  params_ = w;
+  ema_ = w;
+  m_.assign(L.total, 0.f);
+  v_.assign(L.total, 0.f);
+}
+
+void Trainer::SetNormalization(const proto::Normalization& n, const std::string& what) {
+  const Layout& L = layout_;
+  if (n.input_mean_size() != L.input_dim || n.input_std_size() != L.input_dim ||
+      n.action_mean_size() != L.action_dim || n.action_std_size() != L.action_dim)
+    throw ModelFileError(what + " normalisation has the wrong size");
+  for (float x : n.input_std())
+    if (!(x > 0) || !std::isfinite(x)) throw ModelFileError(what + " normalisation has a bad std");
+  for (float x : n.action_std())
+    if (!(x > 0) || !std::isfinite(x)) throw ModelFileError(what + " normalisation has a bad std");
+  in_mean_.assign(n.input_mean().begin(), n.input_mean().end());
+  in_std_.assign(n.input_std().begin(), n.input_std().end());
+  act_mean_.assign(n.action_mean().begin(), n.action_mean().end());
+  act_std_.assign(n.action_std().begin(), n.action_std().end());
+  z_ = data_.inputs;
+  for (int d = 0; d < L.input_dim; ++d)
+    z_.row(d) = (z_.row(d).array() - in_mean_[d]) / in_std_[d];
+  a_ = data_.actions;
+  for (int d = 0; d < L.action_dim; ++d)
+    a_.row(d) = (a_.row(d).array() - act_mean_[d]) / act_std_[d];
+  have_val_ = false;  // the validation batch is in the new normalisation from now on
+  have_next_ = false;
+}
+
 void Trainer::SaveCheckpoint(const std::string& path) const {
   proto::TrainCheckpoint c;
   *c.mutable_model() = Export();
@@ -499,6 +566,8 @@ void Trainer::Resume(const std::string& path) {
       static_cast<size_t>(c.adam_v_size()) != n || static_cast<size_t>(c.ema_size()) != n ||
       c.rng_size() != 6)
     throw ModelFileError(path + ": checkpoint state has the wrong size");
+  // The checkpoint's normalisation: the one fitted on this data, or a warm start's.
+  SetNormalization(c.model().normalization(), path + ": checkpoint's");
   params_.assign(c.params().begin(), c.params().end());
   m_.assign(c.adam_m().begin(), c.adam_m().end());
   v_.assign(c.adam_v().begin(), c.adam_v().end());

@@ -74,6 +74,13 @@ class Trainer {
   // and architecture. Throws ModelFileError saying what does not match.
   void Resume(const std::string& checkpoint_path);
   void SaveCheckpoint(const std::string& path) const;
+  // Starts from a trained model's weights instead of random ones (fine-tuning, e.g. after a
+  // DAgger round added data): before the first step only; the file's architecture must give
+  // this trainer's layout. Both the weights and the EMA start at the file's weights, the Adam
+  // moments at zero, the step count at 0, and the file's normalisation replaces the one fitted
+  // on this data (so the weights mean what they meant). Throws ModelFileError saying what does
+  // not match.
+  void WarmStart(const proto::ModelFile& model);
 
   // Runs optimiser steps until config.steps (logging progress, checkpointing as configured).
   // `stop_after` > 0 stops early after that many steps in this call (tests of resume).
@@ -111,6 +118,8 @@ class Trainer {
   // Draws B training indices and builds the batch from `rng` (the only use of the trainer's
   // generator per step, so a prefetched batch is the next step's batch exactly).
   void DrawBatch(Rng& rng, BatchData* b) const;
+  // Replaces the normalisation (from a model or checkpoint) and renormalises the data with it.
+  void SetNormalization(const proto::Normalization& n, const std::string& what);
   void MakeBatch(const std::vector<int>& idx, Rng& rng, BatchData* b) const;
   void EnsureNets() const;
 

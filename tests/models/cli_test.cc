@@ -53,6 +53,28 @@ TEST_F(CliTest, TrainsFromDatasetFile) {
                    "--train.batch", "16", "--arch.mlp_width", "16", "--arch.mlp_layers", "2"}),
             0);
   EXPECT_FALSE(Policy::LoadFile(model)->is_diffusion());
+  // --init: a fine-tuning run from the first model, named in the new one's provenance; a model
+  // of another architecture is refused by name (exit 1, nothing written).
+  const std::string tuned = ::testing::TempDir() + "/morphd_cli_tuned.model";
+  std::filesystem::remove(tuned);
+  const std::vector<std::string> small = {"--data", data, "--train.steps", "4", "--train.batch",
+                                          "32", "--arch.mlp_width", "32", "--arch.mlp_layers", "3"};
+  ASSERT_EQ(Train([&] { auto a = small; a.insert(a.end(), {"--out", model}); return a; }()), 0);
+  const std::string first = Policy::LoadFile(model)->identity();
+  ASSERT_EQ(Train([&] {
+              auto a = small;
+              a.insert(a.end(), {"--out", tuned, "--init", model});
+              return a;
+            }()),
+            0);
+  EXPECT_TRUE(Logged("warm start from"));
+  EXPECT_THAT(Policy::LoadFile(tuned)->meta().provenance().note(),
+              ::testing::HasSubstr("warm-started from " + first + " (4 steps)"));
+  std::filesystem::remove(tuned);
+  EXPECT_EQ(Train({"--data", data, "--out", tuned, "--train.steps", "2", "--init", model,
+                   "--arch.mlp_width", "16", "--arch.mlp_layers", "3"}),
+            1);
+  EXPECT_FALSE(std::filesystem::exists(tuned));
   std::filesystem::remove(data);
   std::filesystem::remove(model);
 }

@@ -89,6 +89,66 @@ TEST_F(TrainerTest, RepeatableAndResumesBitExactly) {
   std::filesystem::remove(path);
 }
 
+TEST_F(TrainerTest, WarmStartTakesTheModelsWeightsAndNormalisationAndResumesWithThem) {
+  const TrainData data = SyntheticData(600, 1, false);
+  proto::TrainConfig raw = Quick(60);
+  raw.set_ema(false);  // the file gets the trained weights, not a 60-step EMA still near init
+  Trainer a(Tiny(true), {}, raw, data);
+  a.Run();
+  const proto::ModelFile f = a.Export();
+  // On the same data: the same split, weights and normalisation, so the same validation loss,
+  // and well below a fresh start's.
+  Trainer b(Tiny(true), {}, Quick(20), data);
+  const double fresh = b.ValidationLoss(true);
+  b.WarmStart(f);
+  EXPECT_NEAR(b.ValidationLoss(true), f.provenance().val_loss(), 1e-6 * f.provenance().val_loss());
+  EXPECT_LT(b.ValidationLoss(true), 0.8 * fresh) << fresh;
+  EXPECT_EQ(b.step(), 0);
+  // On other data the model's normalisation is kept (not refitted), through a checkpoint too.
+  const TrainData other = SyntheticData(600, 2, false);
+  const std::string path = ::testing::TempDir() + "/morphd_warm.ckpt";
+  Trainer c(Tiny(true), {}, Quick(8), other);
+  c.WarmStart(f);
+  c.Run(4);
+  c.SaveCheckpoint(path);
+  Trainer d(Tiny(true), {}, Quick(8), other);
+  d.Resume(path);
+  c.Run();
+  d.Run();
+  EXPECT_EQ(d.params(), c.params());
+  const proto::ModelFile g = d.Export();
+  ASSERT_EQ(g.normalization().input_mean_size(), f.normalization().input_mean_size());
+  for (int i = 0; i < f.normalization().input_mean_size(); ++i) {
+    EXPECT_EQ(g.normalization().input_mean(i), f.normalization().input_mean(i)) << i;
+    EXPECT_EQ(g.normalization().input_std(i), f.normalization().input_std(i)) << i;
+  }
+  Trainer refit(Tiny(true), {}, Quick(8), other);
+  EXPECT_NE(refit.Export().normalization().input_mean(0), f.normalization().input_mean(0));
+  std::filesystem::remove(path);
+  // What does not match is refused, by name.
+  auto refused = [&](Trainer& t, const char* what) {
+    try {
+      t.WarmStart(f);
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const ModelFileError& e) {
+      EXPECT_THAT(e.what(), HasSubstr(what));
+    }
+  };
+  Trainer bc(Tiny(false), {}, Quick(8), data);
+  refused(bc, "architecture");
+  proto::ModelArchitecture wide = Tiny(true);
+  wide.set_mlp_width(32);
+  Trainer narrow(wide, {}, Quick(8), data);
+  refused(narrow, "architecture");
+  proto::DiffusionSchedule x0;
+  x0.set_prediction(proto::DiffusionSchedule::SAMPLE);
+  Trainer sample(Tiny(true), x0, Quick(8), data);
+  refused(sample, "predicts");
+  Trainer stepped(Tiny(true), {}, Quick(8), data);
+  stepped.Step();
+  refused(stepped, "before the first step");
+}
+
 TEST_F(TrainerTest, LossFallsAndProgressIsLogged) {
   auto cfg = Quick(60);
   cfg.set_log_every(30);
