@@ -1,20 +1,24 @@
 #!/usr/bin/env bash
-# Regenerates the shipped v6 policies of 2026-12-17 (models/policies/README.md): the v6 dataset
+# Regenerates the shipped v7 policies of 2026-12-18 (models/policies/README.md): the v6 dataset
 # (the v4 recipe, collected in observation layout 2: each history step carries the trunk angular
-# velocity), default.model (DDPM whose denoiser predicts the clean action, --schedule.prediction SAMPLE),
-# bc_baseline.model (BC, same data, network and steps) and zero_shot_no_stoch4_trot.model (the
-# default.model recipe without the Stoch 4 trot cell). 16,000 steps x 4,096 each.
-# Usage: models/policies/make_v6.sh [WORK_DIR]   (default: build/v6; about 0.6 GB of data there)
+# velocity), default.model (DDPM whose denoiser predicts the clean action, --schedule.prediction
+# SAMPLE) and bc_baseline.model (BC, same data, network and steps), 32,000 steps x 4,096 each,
+# and zero_shot_no_stoch4_trot.model (the default.model recipe without the Stoch 4 trot cell,
+# 16,000 steps, as shipped). v6 was the same at 16,000 steps: the learning rate and EMA do not
+# depend on the total, so v7 is v6's checkpoints resumed to 32,000 (bit-exact with one run);
+# `STEPS=16000` here makes v6 again.
+# Usage: models/policies/make_v7.sh [WORK_DIR]   (default: build/v7; about 0.6 GB of data there)
 # Every step is resumable: the dataset is appended to (collect skips what is there) and each
 # training run checkpoints every 1000 steps and resumes from its checkpoint when run again.
 # Timings: see the card (models/policies/README.md).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 MORPHD="${MORPHD:-$ROOT/build/bin/morphd}"
-WORK="${1:-$ROOT/build/v6}"
+WORK="${1:-$ROOT/build/v7}"
+STEPS="${STEPS:-32000}"
 mkdir -p "$WORK"
 cd "$WORK"
-[ -x "$MORPHD" ] || { echo "make_v6.sh: $MORPHD not found: run ./morphd.sh build first" >&2; exit 2; }
+[ -x "$MORPHD" ] || { echo "make_v7.sh: $MORPHD not found: run ./morphd.sh build first" >&2; exit 2; }
 
 # Data: DART noise 0.02 rad on the executed actions and 5 % held ticks (the clean expert action
 # is the label); 0.3 of the sloped episodes descend, for the gaits whose expert walks down 15
@@ -33,7 +37,7 @@ train() {  # NAME STEPS [flags]
     --train.checkpoint "$name.ckpt" --train.checkpoint_every 1000 --train.log_every 500 \
     "${resume[@]}" "$@"
 }
-train default 16000 --schedule.prediction SAMPLE
-train bc_baseline 16000 --bc
+train default "$STEPS" --schedule.prediction SAMPLE
+train bc_baseline "$STEPS" --bc
 train zero_shot_no_stoch4_trot 16000 --schedule.prediction SAMPLE --exclude stoch4:trot
-echo "make_v6.sh: models in $WORK; copy them to models/policies/ to ship them"
+echo "make_v7.sh: models in $WORK; copy them to models/policies/ to ship them"
