@@ -215,12 +215,7 @@ Trainer::Trainer(const proto::ModelArchitecture& arch, const proto::DiffusionSch
   };
   fit(data_.inputs, &in_mean_, &in_std_);
   fit(data_.actions, &act_mean_, &act_std_);
-  z_ = data_.inputs;
-  for (int d = 0; d < L.input_dim; ++d)
-    z_.row(d) = (z_.row(d).array() - in_mean_[d]) / in_std_[d];
-  a_ = data_.actions;
-  for (int d = 0; d < L.action_dim; ++d)
-    a_.row(d) = (a_.row(d).array() - act_mean_[d]) / act_std_[d];
+  Normalize();
   // Parameters and optimiser state.
   params_.resize(L.total);
   InitParams(L, config_.seed(), params_.data());
@@ -523,14 +518,18 @@ void Trainer::SetNormalization(const proto::Normalization& n, const std::string&
   in_std_.assign(n.input_std().begin(), n.input_std().end());
   act_mean_.assign(n.action_mean().begin(), n.action_mean().end());
   act_std_.assign(n.action_std().begin(), n.action_std().end());
-  z_ = data_.inputs;
-  for (int d = 0; d < L.input_dim; ++d)
-    z_.row(d) = (z_.row(d).array() - in_mean_[d]) / in_std_[d];
-  a_ = data_.actions;
-  for (int d = 0; d < L.action_dim; ++d)
-    a_.row(d) = (a_.row(d).array() - act_mean_[d]) / act_std_[d];
+  Normalize();
   have_val_ = false;  // the validation batch is in the new normalisation from now on
   have_next_ = false;
+}
+
+void Trainer::Normalize() {
+  z_ = data_.inputs;
+  for (int d = 0; d < layout_.input_dim; ++d)
+    z_.row(d) = (z_.row(d).array() - in_mean_[d]) / in_std_[d];
+  a_ = data_.actions;
+  for (int d = 0; d < layout_.action_dim; ++d)
+    a_.row(d) = (a_.row(d).array() - act_mean_[d]) / act_std_[d];
 }
 
 void Trainer::SaveCheckpoint(const std::string& path) const {

@@ -120,6 +120,8 @@ class Trainer {
   void DrawBatch(Rng& rng, BatchData* b) const;
   // Replaces the normalisation (from a model or checkpoint) and renormalises the data with it.
   void SetNormalization(const proto::Normalization& n, const std::string& what);
+  // z_ and a_: the data in the current normalisation.
+  void Normalize();
   void MakeBatch(const std::vector<int>& idx, Rng& rng, BatchData* b) const;
   void EnsureNets() const;
 
