@@ -464,40 +464,30 @@ proto::ModelFile Trainer::Export() const {
 void Trainer::WarmStart(const proto::ModelFile& model) {
   const Layout& L = layout_;
   if (step_ != 0) throw ModelFileError("warm start: only before the first step");
-  const Layout F = MakeLayout(model.architecture());
-  auto what = [](const Layout& l) {
-    return std::string(l.diffusion ? "DDPM" : "BC") + ", " + std::to_string(l.tensors.size()) +
-           " tensors, " + std::to_string(l.total) + " weights, input " +
-           std::to_string(l.input_dim);
-  };
-  bool same = F.diffusion == L.diffusion && F.total == L.total && F.input_dim == L.input_dim &&
-              F.tensors.size() == L.tensors.size();
-  for (size_t i = 0; same && i < L.tensors.size(); ++i)
-    same = F.tensors[i].name == L.tensors[i].name && F.tensors[i].rows == L.tensors[i].rows &&
-           F.tensors[i].cols == L.tensors[i].cols;
-  if (!same)
+  // The file on its own (tensors, shapes, normalisation, finite values), then against this
+  // trainer: the same architecture, compared as Resume compares a checkpoint's.
+  if (std::string e = ValidateModelFile(model); !e.empty())
+    throw ModelFileError("warm start: " + e);
+  if (model.architecture().SerializeAsString() != arch_.SerializeAsString()) {
+    const Layout F = MakeLayout(model.architecture());
+    auto what = [](const Layout& l) {
+      return std::string(l.diffusion ? "DDPM" : "BC") + ", " + std::to_string(l.tensors.size()) +
+             " tensors, " + std::to_string(l.total) + " weights";
+    };
     throw ModelFileError("warm start: the model's architecture (" + what(F) +
                          ") is not this trainer's (" + what(L) + ")");
+  }
   if (model.architecture().diffusion() &&
       model.schedule().prediction() != schedule_config_.prediction())
     throw ModelFileError("warm start: the model predicts " +
                          proto::DiffusionSchedule::Prediction_Name(model.schedule().prediction()) +
-                         ", this trainer " + proto::DiffusionSchedule::Prediction_Name(schedule_config_.prediction()));
-  if (model.tensors_size() != static_cast<int>(L.tensors.size()))
-    throw ModelFileError("warm start: the model has " + std::to_string(model.tensors_size()) +
-                         " tensors, the architecture " + std::to_string(L.tensors.size()));
+                         ", this trainer " +
+                         proto::DiffusionSchedule::Prediction_Name(schedule_config_.prediction()));
   ParamVector w(L.total);
   for (size_t i = 0; i < L.tensors.size(); ++i) {
-    const TensorSpec& s = L.tensors[i];
-    const proto::Tensor& t = model.tensors(static_cast<int>(i));
-    if (t.name() != s.name || t.data_size() != static_cast<int>(s.size()))
-      throw ModelFileError("warm start: tensor " + std::to_string(i) + " is " + t.name() + " (" +
-                           std::to_string(t.data_size()) + " values), expected " + s.name +
-                           " (" + std::to_string(s.size()) + ")");
-    std::copy(t.data().begin(), t.data().end(), w.begin() + static_cast<std::ptrdiff_t>(s.offset));
+    const auto& t = model.tensors(static_cast<int>(i)).data();
+    std::copy(t.begin(), t.end(), w.begin() + static_cast<std::ptrdiff_t>(L.tensors[i].offset));
   }
-  for (float x : w)
-    if (!std::isfinite(x)) throw ModelFileError("warm start: the model holds non-finite weights");
   SetNormalization(model.normalization(), "warm start: the model's");
   params_ = w;
   ema_ = w;
