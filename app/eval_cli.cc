@@ -41,7 +41,9 @@ int RunEval(const std::vector<std::string>& args) {
     const auto factory =
         MakeControllerFactory(config.controller(), config.expert_config(), PolicyOptions(config),
                               config.action_error());
-    const TableResult t = EvaluateTable(config, factory, MakeFrequencyFn(config.expert_config()));
+    TableResult t = EvaluateTable(config, factory, MakeFrequencyFn(config.expert_config()));
+    if (config.controller() == "policy" || config.action_error())
+      t.model = LoadPolicyForEval(PolicyOptions(config))->identity();  // named in the JSON
     std::printf("%s", TableText(t, config).c_str());
     if (!config.json().empty()) {
       if (!WriteFile(config.json(), TableJson(t, config))) {

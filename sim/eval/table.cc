@@ -244,6 +244,12 @@ proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& con
   out.set_randomize(config.randomize());
   out.set_wall_s(num(t.wall_s));
   out.set_sim_s(num(t.sim_s));
+  out.set_first_seed(static_cast<double>(config.seed()));
+  out.set_model(t.model);
+  if (config.controller() == "policy") {
+    out.set_sampler(config.sampler());
+    out.set_steps(config.steps());
+  }
   for (const auto& c : t.cells) {
     proto::EvalCell* cell = out.add_cells();
     cell->set_robot(c.robot);

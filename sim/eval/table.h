@@ -64,6 +64,7 @@ struct TableResult {
   std::vector<CellResult> cells;
   double wall_s = 0;
   double sim_s = 0;            // simulated seconds in total
+  std::string model;           // the evaluated policy's identity, "" for the expert (the caller sets it)
 };
 
 TableResult EvaluateTable(const proto::EvalConfig& config, const ControllerFactory& factory,

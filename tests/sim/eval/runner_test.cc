@@ -118,10 +118,12 @@ TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
   config.set_seeds(3);
   config.set_duration(4);  // the shortest the table accepts
   config.set_workers(2);
-  const TableResult t = EvaluateTable(
+  TableResult t = EvaluateTable(
       config, [] { return std::make_unique<Recorder>(); },
       [](const std::string&, Gait, double) { return 2.0; });
   ASSERT_EQ(t.cells.size(), 1u);
+  EXPECT_TRUE(t.model.empty());  // the table does not know what it ran; the caller names it
+  t.model = "morphdloco-0123456789ab";
   const CellResult& c = t.cells[0];
   ASSERT_EQ(c.episodes.size(), 3u);
   for (int i = 0; i < 3; ++i) {
@@ -145,6 +147,10 @@ TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
   ASSERT_EQ(back.cells(0).episodes_size(), 3);
   EXPECT_EQ(back.cells(0).episodes(2).seed(), static_cast<double>(config.seed() + 2));
   EXPECT_TRUE(back.cells(0).episodes(2).action_rms().has_null_value());  // not measured
+  // The run names its seed block and the model it evaluated (a figure says which model made it).
+  EXPECT_EQ(back.first_seed(), static_cast<double>(config.seed()));
+  EXPECT_EQ(back.seeds(), 3);
+  EXPECT_EQ(back.model(), "morphdloco-0123456789ab");
 }
 
 TEST_F(RunnerTest, DownhillDescendsAndCombinedCommandsEveryAxisAndChecksEach) {
