@@ -4,8 +4,9 @@
 # real-time farm run per restart time. A robot frozen by the watchdog mid-stride (a diagonal
 # pair in the air) tips over or not depending on that phase, so one run says little; this
 # counts the robot-runs that fell out of all of them. Writes OUT/<tag>_<t>.json (the farm's
-# JSON) and OUT/<tag>.json ({tag, flags, runs, robot_runs, falls, fell: [{restart_at_s,
-# robot}]}), prints one line per run and the total. Needs an idle machine (real time) and jq.
+# JSON) and OUT/<tag>.json ({tag, flags, model (the served model's id), runs, robot_runs,
+# falls, fell: [{restart_at_s, robot}]}), prints one line per run and the total. Needs an idle
+# machine (real time) and jq.
 #   sim/farm/outage_sweep.sh TAG [extra farm flags...]
 #   env: MORPHD=build/bin/morphd, MODEL=models/policies/default.model, OUT=/tmp/morphd-outage,
 #        ROBOTS=go1=2,stoch4=2,stoch5=2, TIMES="4.5 4.6 ... 5.5", LOSS=0.2, SECONDS_RUN=15
@@ -39,8 +40,9 @@ for t in $TIMES; do
   echo "$tag restart_at_s $t: $(jq length <<< "$these") of $n fell $(jq -r 'map(.robot) | join(" ")' <<< "$these")"
 done
 falls=$(jq length <<< "$fell")
-jq -n --arg tag "$tag" --arg flags "$*" --argjson runs "$runs" --argjson rr "$robot_runs" \
-  --argjson fell "$fell" \
-  '{tag: $tag, flags: $flags, runs: $runs, robot_runs: $rr, falls: ($fell | length), fell: $fell}' \
+model_id=$(jq -r '.farm.model // "unknown"' "$json")
+jq -n --arg tag "$tag" --arg flags "$*" --arg model "$model_id" --argjson runs "$runs" \
+  --argjson rr "$robot_runs" --argjson fell "$fell" \
+  '{tag: $tag, flags: $flags, model: $model, runs: $runs, robot_runs: $rr, falls: ($fell | length), fell: $fell}' \
   > "$OUT/$tag.json"
 echo "$tag: $falls of $robot_runs robot-runs fell ($runs runs; $OUT/$tag.json)"
