@@ -1,24 +1,25 @@
 #!/usr/bin/env bash
-# Regenerates the shipped v7 policies of 2026-12-18 (models/policies/README.md): the v6 dataset
+# Regenerates the shipped policies (v8, 2026-12-18; models/policies/README.md): the v6 dataset
 # (the v4 recipe, collected in observation layout 2: each history step carries the trunk angular
 # velocity), default.model (DDPM whose denoiser predicts the clean action, --schedule.prediction
-# SAMPLE) and bc_baseline.model (BC, same data, network and steps), 32,000 steps x 4,096 each,
+# SAMPLE) and bc_baseline.model (BC, same data, network and steps), 48,000 steps x 4,096 each,
 # and zero_shot_no_stoch4_trot.model (the default.model recipe without the Stoch 4 trot cell,
-# 16,000 steps, as shipped). v6 was the same at 16,000 steps: the learning rate and EMA do not
-# depend on the total, so v7 is v6's checkpoints resumed to 32,000 (bit-exact with one run);
-# `STEPS=16000` here makes v6 again.
-# Usage: models/policies/make_v7.sh [WORK_DIR]   (default: build/v7; about 0.6 GB of data there)
+# 16,000 steps, as shipped). v6, v7 and v8 differ only in STEPS (16,000, 32,000, 48,000): the
+# learning rate and EMA do not depend on the total, so a run resumed from a shorter one's
+# checkpoint is bit-exact with one run; `STEPS=16000` makes v6 again, `STEPS=32000` v7.
+# (This file was make_v6.sh, then make_v7.sh.)
+# Usage: models/policies/make_policies.sh [WORK_DIR]   (default: build/policies; ~0.6 GB of data)
 # Every step is resumable: the dataset is appended to (collect skips what is there) and each
 # training run checkpoints every 1000 steps and resumes from its checkpoint when run again.
 # Timings: see the card (models/policies/README.md).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 MORPHD="${MORPHD:-$ROOT/build/bin/morphd}"
-WORK="${1:-$ROOT/build/v7}"
-STEPS="${STEPS:-32000}"
+WORK="${1:-$ROOT/build/policies}"
+STEPS="${STEPS:-48000}"
 mkdir -p "$WORK"
 cd "$WORK"
-[ -x "$MORPHD" ] || { echo "make_v7.sh: $MORPHD not found: run ./morphd.sh build first" >&2; exit 2; }
+[ -x "$MORPHD" ] || { echo "make_policies.sh: $MORPHD not found: run ./morphd.sh build first" >&2; exit 2; }
 
 # Data: DART noise 0.02 rad on the executed actions and 5 % held ticks (the clean expert action
 # is the label); 0.3 of the sloped episodes descend, for the gaits whose expert walks down 15
@@ -40,4 +41,4 @@ train() {  # NAME STEPS [flags]
 train default "$STEPS" --schedule.prediction SAMPLE
 train bc_baseline "$STEPS" --bc
 train zero_shot_no_stoch4_trot 16000 --schedule.prediction SAMPLE --exclude stoch4:trot
-echo "make_v7.sh: models in $WORK; copy them to models/policies/ to ship them"
+echo "make_policies.sh: models in $WORK; copy them to models/policies/ to ship them"
