@@ -104,22 +104,35 @@ struct Curve {
   std::vector<LoadgenResult> points;
   std::vector<int> attempts;  // per point: 0 first try, 1.. re-measurements
   std::vector<bool> stalls;   // per point: a failing try marked host_stall
+  std::vector<bool> strict;   // per point: measured by the strict ladder (or its bisection)
   int retries = 0;
   int host_stalls = 0;
   int capacity = 0;       // full quality
   int capacity_any = 0;   // degraded answers count as served
   int capacity_strict = 0;  // full quality, and every smaller count too
+  int capacity_server = 0;  // full quality, only server-caused misses count (every point)
 };
+
+// The points of `points` where `mask` is set (all of them with an empty mask).
+std::vector<LoadgenResult> Masked(const std::vector<LoadgenResult>& points,
+                                  const std::vector<bool>& mask) {
+  std::vector<LoadgenResult> out;
+  for (size_t i = 0; i < points.size(); ++i)
+    if (mask.empty() || mask[i]) out.push_back(points[i]);
+  return out;
+}
+
+unsigned long long U(uint64_t v) { return static_cast<unsigned long long>(v); }
 
 void PrintPoint(const LoadgenResult& r, void* label) {
   std::fprintf(stderr,
-               "  [%s] %3d robots: p50 %6.2f ms  p99 %7.2f ms  miss %6.3f %% (late %llu, lost %llu, "
-               "shed %llu, dx %llu)  degraded %6.3f %%  batch %.1f  server p99 %.2f ms  send lag p99 %.0f us\n",
+               "  [%s] %3d robots: p50 %6.2f ms  p99 %7.2f ms  miss %6.3f %% (late %llu = server %llu + "
+               "outside %llu [send lag %llu], lost %llu, shed %llu, dx %llu)  server-caused miss %6.3f %%  "
+               "degraded %6.3f %%  batch %.1f  server p99 %.2f ms  send lag p99 %.0f us\n",
                static_cast<const char*>(label), r.robots, r.p_ms(0.5),
-               std::min(r.p_ms(0.99), 9999.0), 100 * r.miss_fraction(),
-               static_cast<unsigned long long>(r.late), static_cast<unsigned long long>(r.lost),
-               static_cast<unsigned long long>(r.shed),
-               static_cast<unsigned long long>(r.deadline_exceeded), 100 * r.degraded_fraction(),
+               std::min(r.p_ms(0.99), 9999.0), 100 * r.miss_fraction(), U(r.late), U(r.late_server),
+               U(r.late_outside), U(r.late_outside_send_lag), U(r.lost), U(r.shed),
+               U(r.deadline_exceeded), 100 * r.server_miss_fraction(), 100 * r.degraded_fraction(),
                r.mean_batch_rows, r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us);
 }
 
@@ -209,8 +222,9 @@ struct RetryRule {
 
 // One measured point; a failing one is measured again as `rule` allows (every try kept).
 void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const RetryRule& rule,
-                  const Pinning& pin, const std::string& label, std::vector<LoadgenResult>* tries,
-                  std::vector<int>* attempts, std::vector<bool>* stalls) {
+                  const Pinning& pin, const std::string& label, bool strict_ladder,
+                  std::vector<LoadgenResult>* tries, std::vector<int>* attempts,
+                  std::vector<bool>* stalls, std::vector<bool>* strict) {
   lc.robots = robots;
   lc.seed = 1000003ull * robots + 17;
   int retries_left = rule.retries, stall_retries_left = rule.stall_retries;
@@ -229,6 +243,7 @@ void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const
     tries->push_back(std::move(r));
     attempts->push_back(attempt);
     stalls->push_back(stall);
+    strict->push_back(strict_ladder);
     if (ok || error) return;
     if (stall && stall_retries_left > 0) {
       --stall_retries_left;
@@ -245,18 +260,26 @@ struct Arm {
   Curve curve;
   std::vector<int> attempts;  // per point
   std::vector<bool> stalls;   // per point
-  int fails = 0;              // failing coarse points in a row
-  bool stopped = false;
-  bool Passes(int n, const CapacityCriteria& c) const {
-    for (const auto& p : curve.points)
-      if (p.robots == n && Meets(p, c)) return true;
+  std::vector<bool> strict;   // per point: in the strict ladder
+  int fails = 0;              // failing coarse points in a row, every miss counted
+  int server_fails = 0;       // failing coarse points in a row, server-caused misses only
+  bool strict_stopped = false;  // the strict ladder has ended
+  bool stopped = false;         // the whole ladder has ended
+  // A try of `n` robots meets `c` (among the strict ladder's points with `strict_only`).
+  bool Passes(int n, const CapacityCriteria& c, bool strict_only) const {
+    for (size_t i = 0; i < curve.points.size(); ++i)
+      if (curve.points[i].robots == n && (!strict_only || strict[i]) && Meets(curve.points[i], c))
+        return true;
     return false;
   }
 };
 
 // The batched server and the same server with batching off, both up at once; each robot count
-// is measured on one and then the other. A curve's ladder stops after `patience` failing points
-// in a row (degraded allowed); then up to `bisect` points narrow its full-quality knee.
+// is measured on one and then the other. A curve's strict ladder stops after `patience` failing
+// points in a row (degraded allowed, every miss counted), exactly as before the server-misses
+// figure existed; the ladder then goes on, for that figure only, until `patience` points in a
+// row fail with only server-caused misses counted. Then up to `bisect` points narrow each
+// full-quality knee: the strict one among the strict ladder's points, then the server-misses one.
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
                                 int threads, const std::vector<int>& ladder, double seconds,
@@ -277,6 +300,8 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
   CapacityCriteria any;
   CapacityCriteria full;
   full.max_degraded_fraction = 0.001;
+  CapacityCriteria any_server = any, full_server = full;
+  any_server.server_misses_only = full_server.server_misses_only = true;
   Arm arms[2];
   server::Server* servers[2] = {&batched, &unbatched};
   const std::string labels[2] = {key + " batched", key + " unbatched"};
@@ -286,27 +311,41 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       Arm& a = arms[k];
       if (a.stopped) continue;
       lc.tcp_port = servers[k]->tcp_port();
-      MeasurePoint(lc, n, any, rule, pin, labels[k], &a.curve.points, &a.attempts, &a.stalls);
+      const bool strict = !a.strict_stopped;
+      MeasurePoint(lc, n, strict ? any : any_server, rule, pin,
+                   strict ? labels[k] : labels[k] + " (server misses only)", strict,
+                   &a.curve.points, &a.attempts, &a.stalls, &a.strict);
       const LoadgenResult& r = a.curve.points.back();
-      a.fails = Meets(r, any) ? 0 : a.fails + 1;
-      if (!r.error.empty() || a.fails >= patience) a.stopped = true;
+      if (strict) {
+        a.fails = Meets(r, any) ? 0 : a.fails + 1;
+        if (a.fails >= patience) a.strict_stopped = true;
+      }
+      a.server_fails = a.Passes(n, any_server, false) ? 0 : a.server_fails + 1;
+      if (!r.error.empty()) a.strict_stopped = true, a.stopped = true;
+      if (a.strict_stopped && a.server_fails >= patience) a.stopped = true;
     }
   }
   // Narrow each full-quality knee: between the largest count that passed and the next
-  // measured count above it.
+  // measured count above it; the strict knee among the strict ladder's points.
   for (int step = 0; step < bisect; ++step) {
-    for (int k = 0; k < 2; ++k) {
-      Arm& a = arms[k];
-      const int lo = Knee(a.curve.points, full);
-      int hi = 0;
-      for (const auto& p : a.curve.points)
-        if (p.robots > lo && (hi == 0 || p.robots < hi)) hi = p.robots;
-      if (hi == 0 || hi - lo <= 1) continue;
-      const int mid = lo == 0 ? std::max(1, hi / 2) : (lo + hi) / 2;
-      if (mid == lo || mid == hi || a.Passes(mid, full)) continue;
-      lc.tcp_port = servers[k]->tcp_port();
-      MeasurePoint(lc, mid, full, rule, pin, labels[k] + " bisect", &a.curve.points,
-                   &a.attempts, &a.stalls);
+    for (int pass = 0; pass < 2; ++pass) {
+      const bool strict = pass == 0;
+      const CapacityCriteria& c = strict ? full : full_server;
+      for (int k = 0; k < 2; ++k) {
+        Arm& a = arms[k];
+        const std::vector<LoadgenResult> pts = Masked(a.curve.points, strict ? a.strict : std::vector<bool>());
+        const int lo = Knee(pts, c);
+        int hi = 0;
+        for (const auto& p : pts)
+          if (p.robots > lo && (hi == 0 || p.robots < hi)) hi = p.robots;
+        if (hi == 0 || hi - lo <= 1) continue;
+        const int mid = lo == 0 ? std::max(1, hi / 2) : (lo + hi) / 2;
+        if (mid == lo || mid == hi || a.Passes(mid, c, strict)) continue;
+        lc.tcp_port = servers[k]->tcp_port();
+        MeasurePoint(lc, mid, c, rule, pin,
+                     labels[k] + (strict ? " bisect" : " bisect (server misses only)"), strict,
+                     &a.curve.points, &a.attempts, &a.stalls, &a.strict);
+      }
     }
   }
   Curve out[2];
@@ -321,11 +360,14 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       out[k].points.push_back(arms[k].curve.points[i]);
       out[k].attempts.push_back(arms[k].attempts[i]);
       out[k].stalls.push_back(arms[k].stalls[i]);
+      out[k].strict.push_back(arms[k].strict[i]);
     }
     Curve& c = out[k];
-    c.capacity = Knee(c.points, full);
-    c.capacity_any = Knee(c.points, any);
-    c.capacity_strict = Knee(c.points, full, /*strict=*/true);
+    const std::vector<LoadgenResult> strict_points = Masked(c.points, c.strict);
+    c.capacity = Knee(strict_points, full);
+    c.capacity_any = Knee(strict_points, any);
+    c.capacity_strict = Knee(strict_points, full, /*strict=*/true);
+    c.capacity_server = Knee(c.points, full_server);
     for (int at : c.attempts) c.retries += at > 0;
     for (bool st : c.stalls) c.host_stalls += st;
   }
@@ -339,6 +381,7 @@ proto::ServerBenchCurve CurveMessage(const Curve& c) {
   out.set_capacity_robots(c.capacity);
   out.set_capacity_robots_degraded_allowed(c.capacity_any);
   out.set_capacity_robots_strict(c.capacity_strict);
+  out.set_capacity_robots_server_misses(c.capacity_server);
   out.set_retries(c.retries);
   out.set_host_stalls(c.host_stalls);
   CapacityCriteria full;
@@ -348,7 +391,9 @@ proto::ServerBenchCurve CurveMessage(const Curve& c) {
     *p = PointMessage(c.points[i]);
     if (i < c.attempts.size()) p->set_attempt(c.attempts[i]);
     if (i < c.stalls.size() && c.stalls[i]) p->set_host_stall(true);
-    if (c.points[i].robots == c.capacity && Meets(c.points[i], full)) {
+    const bool strict = i >= c.strict.size() || c.strict[i];
+    if (!strict) p->set_beyond_strict_ladder(true);
+    if (strict && c.points[i].robots == c.capacity && Meets(c.points[i], full)) {
       out.set_capacity_p99_ms(p->p99_ms());
       out.set_capacity_server_p99_ms(p->server_p99_ms());
     }
@@ -467,6 +512,10 @@ int RunServerBench(const std::vector<std::string>& argv) {
   criteria->set_full_quality_max_degraded_fraction(0.001);
   criteria->set_rate_hz(50);
   criteria->set_server_deadline_ms(base.scheduler().deadline_ms());
+  criteria->set_server_misses_rule(
+      "capacity_robots_server_misses: as capacity_robots, but a reply late only outside the "
+      "server (its queue_us + compute_us within the deadline the server granted) is not a miss; "
+      "late replies over that deadline, lost, shed, refused and invalid ones still are");
   auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   std::vector<std::pair<std::string, proto::ServerBenchSampler>> per_sampler;
   for (const std::string name : {"ddpm", "ddim"}) {
@@ -510,20 +559,31 @@ int RunServerBench(const std::vector<std::string>& argv) {
       *rm->mutable_unbatched() = CurveMessage(unbatched);
       rm->set_capacity_fraction_of_roofline(num(ratio(batched.capacity, roof)));
       rm->set_capacity_ratio_batched_to_unbatched(num(ratio(batched.capacity, unbatched.capacity)));
+      rm->set_capacity_fraction_of_roofline_server_misses(num(ratio(batched.capacity_server, roof)));
+      rm->set_capacity_ratio_batched_to_unbatched_server_misses(
+          num(ratio(batched.capacity_server, unbatched.capacity_server)));
       rm->set_load_after(LoadAverage());
       rm->set_wall_s(num(std::chrono::duration<double>(Clock::now() - run_t0).count()));
       std::fprintf(stderr,
                    "%s run %d: capacity %d robots batched (%d with degraded replies allowed), %d "
-                   "unbatched (%.2fx); roofline %.1f (%.0f %%); load %s -> %s\n",
+                   "unbatched (%.2fx); roofline %.1f (%.0f %%); load %s -> %s\n"
+                   "%s run %d: server-caused misses only: %d robots batched (%.0f %% of roofline), "
+                   "%d unbatched\n",
                    key.c_str(), run + 1, batched.capacity, batched.capacity_any,
                    unbatched.capacity, ratio(batched.capacity, unbatched.capacity), roof,
                    100 * ratio(batched.capacity, roof), rm->load_before().c_str(),
-                   rm->load_after().c_str());
+                   rm->load_after().c_str(), key.c_str(), run + 1, batched.capacity_server,
+                   100 * ratio(batched.capacity_server, roof), unbatched.capacity_server);
     }
     // Summary over the runs; the top-level fields are the median run's (by batched capacity).
-    std::vector<double> cb, cu, ca, fr, rf, rt;
-    bool above = true;
+    std::vector<double> cb, cu, ca, fr, rf, rt, sb, su, sf;
+    bool above = true, above_server = true;
     for (const auto& r : out.runs()) {
+      sb.push_back(r.batched().capacity_robots_server_misses());
+      su.push_back(r.unbatched().capacity_robots_server_misses());
+      sf.push_back(r.capacity_fraction_of_roofline_server_misses());
+      above_server = above_server && r.batched().capacity_robots_server_misses() >
+                                         r.unbatched().capacity_robots_server_misses();
       cb.push_back(r.batched().capacity_robots());
       cu.push_back(r.unbatched().capacity_robots());
       ca.push_back(r.batched().capacity_robots_degraded_allowed());
@@ -553,6 +613,13 @@ int RunServerBench(const std::vector<std::string>& argv) {
     sm->set_batched_above_unbatched_every_run(above);
     sm->set_batched_capacity_degraded_allowed_median(num(Median(ca)));
     sm->set_ratio_batched_to_unbatched_median(num(Median(rt)));
+    sm->set_batched_capacity_server_misses_median(num(Median(sb)));
+    sm->set_batched_capacity_server_misses_min(static_cast<int>(*std::min_element(sb.begin(), sb.end())));
+    sm->set_batched_capacity_server_misses_max(static_cast<int>(*std::max_element(sb.begin(), sb.end())));
+    sm->set_batched_capacity_server_misses_spread(num(spread(sb)));
+    sm->set_unbatched_capacity_server_misses_median(num(Median(su)));
+    sm->set_fraction_of_roofline_server_misses_median(num(Median(sf)));
+    sm->set_batched_above_unbatched_every_run_server_misses(above_server);
     std::vector<int> order(runs);
     for (int i = 0; i < runs; ++i) order[i] = i;
     std::sort(order.begin(), order.end(), [&](int a, int b) { return cb[a] < cb[b]; });
@@ -575,6 +642,15 @@ int RunServerBench(const std::vector<std::string>& argv) {
                  sm->unbatched_capacity_median(), sm->unbatched_capacity_min(),
                  sm->unbatched_capacity_max(), sm->roofline_robots_median(),
                  100 * sm->fraction_of_roofline_median(), above ? "yes" : "no");
+    std::fprintf(stderr,
+                 "%s over %d runs, server-caused misses only: batched %.1f robots median (%d..%d, "
+                 "spread %.0f %%), unbatched %.1f; %.0f %% of roofline; batched above unbatched in "
+                 "every run: %s\n",
+                 key.c_str(), runs, sm->batched_capacity_server_misses_median(),
+                 sm->batched_capacity_server_misses_min(), sm->batched_capacity_server_misses_max(),
+                 100 * sm->batched_capacity_server_misses_spread(),
+                 sm->unbatched_capacity_server_misses_median(),
+                 100 * sm->fraction_of_roofline_server_misses_median(), above_server ? "yes" : "no");
     per_sampler.emplace_back(key, std::move(out));
   }
   head.set_load_after(LoadAverage());

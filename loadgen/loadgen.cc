@@ -68,7 +68,9 @@ struct Robot {
   wire::SessionKey key{};
   proto::Observation obs;
   double phase_s = 0;
+  double deadline_ms = 0;  // SessionInfo.deadline_ms: what the server granted (receipt -> reply)
   std::unique_ptr<std::atomic<int64_t>[]> intended_ns;  // by sequence % kRing
+  std::unique_ptr<std::atomic<int64_t>[]> send_lag_ns;  // how late the sender handed it over
   std::unique_ptr<std::atomic<uint64_t>[]> slot_seq;    // sequence the slot holds
 };
 
@@ -113,6 +115,7 @@ std::string Handshake(const LoadgenConfig& c, int index, sockaddr_in server, Rob
   if (!reply.has_session() || reply.session().session_key().size() != wire::kKeySize)
     return "unexpected answer to hello";
   r->session = reply.session().session_id();
+  r->deadline_ms = reply.session().deadline_ms();
   std::memcpy(r->key.data(), reply.session().session_key().data(), wire::kKeySize);
   *udp_port = static_cast<uint16_t>(reply.session().udp_port());
   return "";
@@ -123,9 +126,11 @@ std::string Handshake(const LoadgenConfig& c, int index, sockaddr_in server, Rob
 void PrepareRobot(std::mt19937_64& rng, Robot* r) {
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   r->intended_ns.reset(new std::atomic<int64_t>[kRing]);
+  r->send_lag_ns.reset(new std::atomic<int64_t>[kRing]);
   r->slot_seq.reset(new std::atomic<uint64_t>[kRing]);
   for (int k = 0; k < kRing; ++k) {
     r->intended_ns[k].store(0);
+    r->send_lag_ns[k].store(0);
     r->slot_seq[k].store(0);
   }
   for (int t = 0; t < obs::kHistoryLength; ++t)
@@ -151,9 +156,11 @@ struct Schedule {
 struct ReplyTally {
   double batch_sum = 0, steps_sum = 0;
   uint64_t batch_n = 0, steps_n = 0;
-  void Record(const proto::Action& a, int64_t lat, int64_t usable_ns, LoadgenResult* res) {
+  void Record(const proto::Action& a, int64_t lat, int64_t usable_ns, int64_t send_lag_ns,
+              double deadline_ms, LoadgenResult* res) {
+    const uint64_t server_us = uint64_t{a.queue_us()} + a.compute_us();
     if (a.status() == proto::ACTION_OK || a.status() == proto::ACTION_DEGRADED)
-      res->server.Record(uint64_t{a.queue_us()} + a.compute_us());
+      res->server.Record(server_us);
     if (a.batch_rows() > 0) {
       batch_sum += a.batch_rows();
       ++batch_n;
@@ -164,9 +171,23 @@ struct ReplyTally {
         (a.status() == proto::ACTION_OK ? res->ok : res->degraded)++;
         steps_sum += a.steps_used();
         ++steps_n;
-        if (lat > usable_ns) {
-          ++res->late;
+        switch (AttributeLate(lat, usable_ns, server_us, deadline_ms)) {
+          case Lateness::kInTime: break;
+          case Lateness::kServer:
+            ++res->late;
+            ++res->late_server;
+            break;
+          case Lateness::kOutside:
+            ++res->late;
+            ++res->late_outside;
+            if (LateBySendLag(lat, send_lag_ns, usable_ns)) ++res->late_outside_send_lag;
+            res->late_transit_max_us =
+                std::max(res->late_transit_max_us,
+                         (lat - send_lag_ns) / 1000.0 - static_cast<double>(server_us));
+            break;
         }
+        if (lat > usable_ns)
+          res->late_send_lag_max_us = std::max(res->late_send_lag_max_us, send_lag_ns / 1000.0);
         res->rtt.Record(static_cast<uint64_t>(std::max<int64_t>(lat, 0) / 1000));
         break;
       case proto::ACTION_SHED: ++res->shed; res->rtt.RecordMissing(); break;
@@ -204,9 +225,10 @@ void Receive(int udp, const std::unordered_map<uint64_t, int>& by_session,
     if (r.slot_seq[slot].load(std::memory_order_acquire) != a.sequence()) continue;
     const int64_t intended = r.intended_ns[slot].load(std::memory_order_relaxed);
     if (intended < s.measure_from_ns) continue;
+    const int64_t send_lag = r.send_lag_ns[slot].load(std::memory_order_relaxed);
     r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
     answered.fetch_add(1, std::memory_order_relaxed);
-    tally.Record(a, now_ns - intended, s.usable_ns, res);
+    tally.Record(a, now_ns - intended, s.usable_ns, send_lag, r.deadline_ms, res);
   }
   res->mean_batch_rows = tally.batch_n ? tally.batch_sum / tally.batch_n : 0;
   res->mean_steps = tally.steps_n ? tally.steps_sum / tally.steps_n : 0;
@@ -248,6 +270,9 @@ uint64_t Send(int udp, sockaddr_in data, std::vector<Robot>& robots, const Sched
       const uint64_t seq = k + 1;
       const int slot = static_cast<int>(seq % kRing);
       r.intended_ns[slot].store(Ns(intended), std::memory_order_relaxed);
+      // Stamped before the datagram is sealed and sent (the reply may beat a later stamp).
+      r.send_lag_ns[slot].store(std::max<int64_t>(0, Ns(Clock::now()) - Ns(intended)),
+                                std::memory_order_relaxed);
       r.slot_seq[slot].store(seq, std::memory_order_release);
       r.obs.set_sequence(seq);
       r.obs.set_client_send_time_us(static_cast<uint64_t>(Ns(intended) / 1000));
@@ -302,6 +327,7 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
       return res;
     }
     by_session[r.session] = i;
+    if (i == 0) res.server_deadline_ms = r.deadline_ms;
     r.phase_s = u01(rng) * period;
     PrepareRobot(rng, &r);
   }
@@ -349,9 +375,20 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
   return res;
 }
 
+Lateness AttributeLate(int64_t latency_ns, int64_t usable_ns, uint64_t server_us, double deadline_ms) {
+  if (latency_ns <= usable_ns) return Lateness::kInTime;
+  return static_cast<double>(server_us) > 1000.0 * deadline_ms ? Lateness::kServer
+                                                               : Lateness::kOutside;
+}
+
+bool LateBySendLag(int64_t latency_ns, int64_t send_lag_ns, int64_t usable_ns) {
+  return latency_ns > usable_ns && latency_ns - send_lag_ns <= usable_ns;
+}
+
 bool Meets(const LoadgenResult& r, const CapacityCriteria& c) {
+  const double misses = c.server_misses_only ? r.server_miss_fraction() : r.miss_fraction();
   return r.error.empty() && r.sent > 0 && r.p_ms(0.99) <= c.p99_ms &&
-         r.miss_fraction() < c.max_miss_fraction && r.degraded_fraction() <= c.max_degraded_fraction;
+         misses < c.max_miss_fraction && r.degraded_fraction() <= c.max_degraded_fraction;
 }
 
 std::vector<LoadgenResult> Sweep(LoadgenConfig config, const std::vector<int>& counts,
@@ -416,6 +453,13 @@ proto::LoadgenPoint PointMessage(const LoadgenResult& r) {
   p.set_mean_steps(json::Fixed(r.mean_steps, 2));
   p.set_send_lag_p99_us(json::Fixed(r.send_lag_p99_us, 0));
   p.set_server_p99_ms(json::Fixed(r.server.QuantileUs(0.99) / 1000.0, 3));
+  p.set_late_server(r.late_server);
+  p.set_late_outside(r.late_outside);
+  p.set_late_outside_send_lag(r.late_outside_send_lag);
+  p.set_late_send_lag_max_ms(json::Fixed(r.late_send_lag_max_us / 1000.0, 3));
+  p.set_late_transit_max_ms(json::Fixed(r.late_transit_max_us / 1000.0, 3));
+  p.set_server_miss_fraction(json::Fixed(r.server_miss_fraction(), 5));
+  p.set_server_deadline_ms(r.server_deadline_ms);
   if (!r.error.empty()) p.set_error(r.error);
   return p;
 }

@@ -9,6 +9,15 @@
 // `usable_ms` of its intended send time; anything else (late, shed, deadline exceeded, invalid,
 // lost) is a miss and ranks as +inf in the percentiles.
 //
+// Where a late reply was late (AttributeLate): the reply carries the server's own receipt ->
+// reply time (queue_us + compute_us, from its UDP thread's receipt to the reply handed to
+// sendto), and SessionInfo the deadline the server granted for it. A late reply whose server
+// time exceeded that deadline is late in the server (`late_server`); any other late reply met
+// the server's deadline and was late outside that span (`late_outside`): the generator sent it
+// late, or the kernel, the server's receive thread or the generator's receive thread woke late.
+// Of those, `late_outside_send_lag` were late by no more than the generator's own send lag for
+// that request (sent on time, the reply would have been in time).
+//
 // Thread-safety: RunLoad is reentrant (each call owns its sockets and threads: one sender, one
 // receiver). Blocking; returns after `seconds` plus a short drain.
 #pragma once
@@ -41,6 +50,13 @@ struct LoadgenResult {
   uint64_t ok = 0, degraded = 0, shed = 0, deadline_exceeded = 0, invalid = 0, other = 0;
   uint64_t lost = 0;        // no reply at all
   uint64_t late = 0;        // OK/DEGRADED but after usable_ms
+  uint64_t late_server = 0;   // of `late`: the server's receipt -> reply time over its deadline
+  uint64_t late_outside = 0;  // of `late`: the server met its deadline (late = server + outside)
+  uint64_t late_outside_send_lag = 0;  // of `late_outside`: explained by the request's send lag
+  double late_send_lag_max_us = 0;     // the largest send lag of a late request
+  double late_transit_max_us = 0;      // of late_outside: the largest round trip minus send lag
+                                       // minus server time (kernel, wake-ups of both ends)
+  double server_deadline_ms = 0;       // the deadline SessionInfo granted (robot 0's)
   LatencyHistogram rtt;     // us from the intended send time; misses rank last
   LatencyHistogram server;  // us, receipt -> reply on the server (queue_us + compute_us)
   double send_lag_p99_us = 0;  // how late the generator itself sent (its own health)
@@ -50,17 +66,32 @@ struct LoadgenResult {
 
   uint64_t misses() const { return late + lost + shed + deadline_exceeded + invalid + other; }
   double miss_fraction() const { return sent ? double(misses()) / double(sent) : 1.0; }
+  // Every miss but the replies late only outside the server (lost replies count: nobody knows
+  // where they were lost).
+  uint64_t server_misses() const { return misses() - late_outside; }
+  double server_miss_fraction() const { return sent ? double(server_misses()) / double(sent) : 1.0; }
   double degraded_fraction() const { return sent ? double(degraded) / double(sent) : 0.0; }
   double p_ms(double q) const { return rtt.QuantileUs(q) / 1000.0; }
 };
 
 LoadgenResult RunLoad(const LoadgenConfig& config);
 
+// Where one reply `latency_ns` after its intended send was late (above), given the server's
+// receipt -> reply time `server_us` and the deadline it granted, `deadline_ms`.
+enum class Lateness { kInTime, kServer, kOutside };
+Lateness AttributeLate(int64_t latency_ns, int64_t usable_ns, uint64_t server_us, double deadline_ms);
+// A reply late outside the server that would have been in time had the generator sent it on
+// schedule: its latency minus the request's send lag is within `usable_ns`.
+bool LateBySendLag(int64_t latency_ns, int64_t send_lag_ns, int64_t usable_ns);
+
 // What "served" means for a capacity figure.
 struct CapacityCriteria {
   double p99_ms = 10;               // p99 round trip from the intended send time
   double max_miss_fraction = 0.001; // < 0.1 % misses
   double max_degraded_fraction = 1.0;  // 1 = degraded answers count as served
+  // Count only the misses the server caused (server_miss_fraction: a reply late only outside
+  // the server is not a miss). The p99 bound is unchanged. Off: every miss counts (strict).
+  bool server_misses_only = false;
 };
 bool Meets(const LoadgenResult& r, const CapacityCriteria& c);
 
