@@ -99,6 +99,7 @@ PolicyControllerOptions PolicyOptions(const Config& c) {
   o.sampler = SamplerFromName(c.sampler());
   o.steps = c.steps();
   o.eta = static_cast<float>(c.eta());
+  o.warm_start_steps = c.warm_start_steps();
   return o;
 }
 template PolicyControllerOptions PolicyOptions(const proto::EvalConfig&);

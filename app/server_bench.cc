@@ -413,7 +413,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
       "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]\n"
-      "       [--jitter_s 10]",
+      "       [--jitter_s 10] [--warm_start_steps 0]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
@@ -523,6 +523,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
     proto::ServeConfig cfg = base;
     cfg.mutable_scheduler()->set_sampler(name);
     cfg.mutable_scheduler()->set_steps(name == "ddpm" ? 0 : 10);
+    cfg.mutable_scheduler()->set_warm_start_steps(flags.warm_start_steps());
     models::SampleOptions opts;
     try {
       opts = server::ResolveSampleOptions(cfg.scheduler(), *policy);
@@ -530,7 +531,9 @@ int RunServerBench(const std::vector<std::string>& argv) {
       std::fprintf(stderr, "morphd bench server: %s\n", e.what());
       return 1;
     }
-    const std::string key = name + std::to_string(opts.steps);
+    const std::string key =
+        name + std::to_string(opts.steps) +
+        (opts.warm_start_steps > 0 ? "_warm" + std::to_string(opts.warm_start_steps) : "");
     proto::ServerBenchSampler out;
     out.set_max_batch(max_batch);
     out.set_scheduler_threads(flags.threads());

@@ -173,7 +173,8 @@ std::optional<SamplerKind> SamplerFromName(std::string_view name) {
 
 const char* SamplerName(SamplerKind kind) { return kind == SamplerKind::kDdpm ? "ddpm" : "ddim"; }
 
-SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta) {
+SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta,
+                                   int warm_start_steps) {
   SampleOptions o;
   o.kind = kind;
   o.eta = eta;
@@ -192,6 +193,14 @@ SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int s
   }
   if (!(eta >= 0.f && eta <= 1.f))
     throw std::invalid_argument("eta: must be in [0, 1], got " + std::to_string(eta));
+  if (warm_start_steps != 0 && policy.is_diffusion()) {
+    if (warm_start_steps < 1 || warm_start_steps > k)
+      throw std::invalid_argument("warm_start_steps: 0 (off) or 1.." + std::to_string(k) +
+                                  " (the timestep the chain starts from), got " +
+                                  std::to_string(warm_start_steps));
+    o.warm_start_steps = warm_start_steps;
+    o.steps = kind == SamplerKind::kDdpm ? warm_start_steps : std::min(o.steps, warm_start_steps);
+  }
   return o;
 }
 bool Policy::is_diffusion() const { return packed_->L.diffusion; }
@@ -217,7 +226,17 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
   if (L.diffusion && opt.steps < 1)
     throw std::invalid_argument("BeginRow: steps " + std::to_string(opt.steps) +
                                 " (resolve the options with ResolveSampleOptions)");
-  if (L.diffusion) ResolveSampleOptions(p, opt.kind, opt.steps, opt.eta);
+  if (L.diffusion && opt.warm_start_steps == 0) ResolveSampleOptions(p, opt.kind, opt.steps, opt.eta);
+  if (L.diffusion && opt.warm_start_steps != 0) {
+    // Resolved options hold the steps the warm start runs; check both against the rule.
+    const SampleOptions r = ResolveSampleOptions(
+        p, opt.kind, opt.kind == SamplerKind::kDdpm ? 0 : opt.steps, opt.eta, opt.warm_start_steps);
+    if (r.steps != opt.steps)
+      throw std::invalid_argument("BeginRow: steps " + std::to_string(opt.steps) +
+                                  " with warm_start_steps " + std::to_string(opt.warm_start_steps) +
+                                  " (resolve the options with ResolveSampleOptions: " +
+                                  std::to_string(r.steps) + ")");
+  }
   // Normalise the inputs: history, profile, command, gait.
   float* z = w.z_in.data();
   int o = 0;
@@ -280,16 +299,39 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
     w.n_ts[row] = 1;
     ts[0] = 0;
   } else {
-    if (opt.kind == SamplerKind::kDdpm) {
-      w.n_ts[row] = K;
-      for (int i = 0; i < K; ++i) ts[i] = K - 1 - i;
+    if (opt.warm_start_steps == 0) {
+      if (opt.kind == SamplerKind::kDdpm) {
+        w.n_ts[row] = K;
+        for (int i = 0; i < K; ++i) ts[i] = K - 1 - i;
+      } else {
+        w.n_ts[row] = opt.steps;
+        w.ddim[row] = 1;
+        w.eta[row] = opt.eta;
+        Schedule::DdimTimesteps(K, opt.steps, ts);
+      }
+      for (int i = 0; i < L.action_dim; ++i) x[i] = static_cast<float>(w.rng[row].Normal());
     } else {
-      w.n_ts[row] = opt.steps;
-      w.ddim[row] = 1;
-      w.eta[row] = opt.eta;
-      Schedule::DdimTimesteps(K, opt.steps, ts);
+      // Warm start: x_{k-1} ~ q(. | x0 = the previous action, normalised), then the last steps.
+      const int t0 = opt.warm_start_steps - 1;
+      if (opt.kind == SamplerKind::kDdpm) {
+        w.n_ts[row] = opt.warm_start_steps;
+        for (int i = 0; i < opt.warm_start_steps; ++i) ts[i] = t0 - i;
+      } else {
+        w.n_ts[row] = opt.steps;
+        w.ddim[row] = 1;
+        w.eta[row] = opt.eta;
+        Schedule::ShortenedTimesteps(t0, opt.steps, ts);
+      }
+      const double ab = p.schedule().alpha_bar(t0);
+      const float a_x0 = static_cast<float>(std::sqrt(ab)), a_z = static_cast<float>(std::sqrt(1.0 - ab));
+      const float clip = static_cast<float>(p.schedule().x0_clip());
+      const float* prev = in.history.data() + (obs::kHistoryLength - 1) * obs::kStepDim + obs::kLastAction;
+      for (int i = 0; i < L.action_dim; ++i) {
+        float x0 = (prev[i] - k.act_mean[i]) / k.act_std[i];
+        if (clip > 0.f) x0 = std::clamp(x0, -clip, clip);
+        x[i] = a_x0 * x0 + a_z * static_cast<float>(w.rng[row].Normal());
+      }
     }
-    for (int i = 0; i < L.action_dim; ++i) x[i] = static_cast<float>(w.rng[row].Normal());
   }
   w.begun[row] = 1;
 }
@@ -446,7 +488,24 @@ bool SampleReference(const Policy& p, const obs::PolicyInput& in, const SampleOp
   Rng rng(opt.seed);
   Vec x = Vec::Zero(L.action_dim);
   std::vector<int> ts;
-  if (L.diffusion) {
+  if (L.diffusion && opt.warm_start_steps > 0) {
+    // Warm start (SampleOptions): the previous action noised to timestep k - 1, then the rest.
+    const int t0 = opt.warm_start_steps - 1;
+    if (opt.kind == SamplerKind::kDdpm) {
+      for (int t = t0; t >= 0; --t) ts.push_back(t);
+    } else {
+      ts.resize(std::min(opt.steps, opt.warm_start_steps));
+      Schedule::ShortenedTimesteps(t0, static_cast<int>(ts.size()), ts.data());
+    }
+    const double ab = p.schedule().alpha_bar(t0);
+    const double clip = p.schedule().x0_clip();
+    for (int i = 0; i < L.action_dim; ++i) {
+      double x0 = (in.history[(obs::kHistoryLength - 1) * obs::kStepDim + obs::kLastAction + i] -
+                   k.act_mean[i]) / k.act_std[i];
+      if (clip > 0) x0 = std::clamp(x0, -clip, clip);
+      x[i] = static_cast<float>(std::sqrt(ab) * x0 + std::sqrt(1.0 - ab) * rng.Normal());
+    }
+  } else if (L.diffusion) {
     if (opt.kind == SamplerKind::kDdpm) {
       for (int i = 0; i < K; ++i) ts.push_back(K - 1 - i);
     } else {

@@ -41,6 +41,14 @@ struct SampleOptions {
   int steps = 60;       // DDPM: must equal the model's K (60). DDIM: 1..K.
   float eta = 0.f;      // DDIM stochasticity: 0 deterministic, 1 DDPM-like variance
   uint64_t seed = 0;    // every sample is reproducible from (input, options, seed)
+  // Warm start (SDEdit-style; issue 17), 0 = off: instead of pure noise at timestep K - 1, the
+  // reverse chain starts at timestep k - 1 (k = warm_start_steps, 1..K) from the robot's
+  // previous action a_{t-1} (the newest history step's "action applied at t-1", in the input)
+  // noised to q(x_{k-1} | x0 = a_{t-1}) in the model's normalised action units, and runs only
+  // the last timesteps: DDPM k steps (k - 1 .. 0); DDIM min(steps, k) steps spread over
+  // k - 1 .. 0 as ShortenRow spreads them. No state beyond the input. 0 leaves every action
+  // bit-identical to the cold start.
+  int warm_start_steps = 0;
 };
 
 class Policy;
@@ -51,7 +59,10 @@ class Policy;
 // Returns the options with `steps` resolved; throws std::invalid_argument naming the option and
 // what is wrong ("steps: ddpm runs the model's K = 60 steps, got 10 (use sampler ddim for
 // fewer)"), for the caller to prefix ("scheduler.", "--").
-SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta);
+// `warm_start_steps` must be 0 (off) or 1..K; `steps` of the result is what a row then runs
+// (DDPM: k; DDIM: min(steps, k)).
+SampleOptions ResolveSampleOptions(const Policy& policy, SamplerKind kind, int steps, float eta,
+                                   int warm_start_steps = 0);
 
 // A model file holding `params` (the Layout's flat order, models/layout.h) with the default
 // schedule and identity normalisation: what Policy::CreateRandom loads, and what tests build

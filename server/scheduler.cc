@@ -26,7 +26,7 @@ models::SampleOptions ResolveSampleOptions(const proto::SchedulerConfig& c,
   if (!kind)
     throw ConfigError("scheduler.sampler must be 'ddpm' or 'ddim', got '" + c.sampler() + "'");
   try {
-    return models::ResolveSampleOptions(policy, *kind, c.steps(), c.eta());
+    return models::ResolveSampleOptions(policy, *kind, c.steps(), c.eta(), c.warm_start_steps());
   } catch (const std::invalid_argument& e) {
     throw ConfigError(std::string("scheduler.") + e.what());
   }

@@ -18,7 +18,7 @@ namespace {
 models::SampleOptions CheckedOptions(const models::Policy& policy,
                                      const PolicyControllerOptions& o) {
   try {
-    return models::ResolveSampleOptions(policy, o.sampler, o.steps, o.eta);
+    return models::ResolveSampleOptions(policy, o.sampler, o.steps, o.eta, o.warm_start_steps);
   } catch (const std::invalid_argument& e) {
     throw ConfigError(std::string("--") + e.what());
   }
@@ -46,6 +46,9 @@ PolicyController::PolicyController(std::shared_ptr<const models::Policy> policy,
 
 std::string PolicyController::name() const {
   if (!policy_->is_diffusion()) return "bc";
+  if (options_.warm_start_steps > 0)
+    return models::SamplerName(options_.kind) + std::to_string(options_.steps) + "_warm" +
+           std::to_string(options_.warm_start_steps);
   return models::SamplerName(options_.kind) + std::to_string(options_.steps);
 }
 

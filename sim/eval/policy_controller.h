@@ -19,6 +19,7 @@ struct PolicyControllerOptions {
   models::SamplerKind sampler = models::SamplerKind::kDdpm;
   int steps = 0;                     // 0 = the model's K (DDPM must use K)
   float eta = 0.f;                   // DDIM only
+  int warm_start_steps = 0;          // 0 = off; else start from a_{t-1} at timestep k - 1 (1..K)
 };
 
 // "ddpm" or "ddim"; throws ConfigError (proto/textproto.h) for anything else.

@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include "models/kernels.h"
 #include "models/layout.h"
@@ -305,6 +307,109 @@ TEST_F(PolicyTest, SamplerOptionsFollowOneRule) {
                   HasSubstr("steps: ddim takes 1..60 steps, got 61")));
   EXPECT_THAT([&] { ResolveSampleOptions(*p, SamplerKind::kDdim, 10, 1.5f); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("eta: must be in [0, 1]")));
+}
+
+// Warm start (SampleOptions::warm_start_steps): the chain starts at timestep k - 1 from the
+// previous action in the history, noised, and runs only the steps left. With all weights zero
+// the denoiser predicts eps = 0 exactly, so one deterministic DDIM step from timestep t returns
+// x_t / sqrt(abar_t) (clipped): the starting point itself, which the test recomputes from the
+// rng's first draws, the action normalisation and the schedule.
+TEST_F(PolicyTest, WarmStartBeginsFromThePreviousActionNoisedAndRunsTheLastSteps) {
+  proto::ModelArchitecture arch;
+  const Layout L = MakeLayout(arch);
+  proto::ModelFile file = ModelFileFromParams(arch, std::vector<float>(L.total, 0.f));
+  auto* n = file.mutable_normalization();
+  for (int i = 0; i < 12; ++i) {
+    n->set_action_mean(i, 0.05f * i - 0.2f);
+    n->set_action_std(i, 0.3f + 0.02f * i);
+  }
+  auto p = Policy::FromModelFile(file, LoadOptions{HiddenWeights::kFp32});
+  const Schedule& sch = p->schedule();
+  obs::PolicyInput in = RandomInput(4);
+  float* prev = in.history.data() + (obs::kHistoryLength - 1) * obs::kStepDim + obs::kLastAction;
+  for (int i = 0; i < 12; ++i) prev[i] = 0.1f * std::sin(1.0f + i);
+  const double clip = sch.x0_clip();
+  for (int k : {0, 1, 7, 30}) {
+    const SampleOptions o = ResolveSampleOptions(*p, SamplerKind::kDdim, 1, 0.f, k);
+    EXPECT_EQ(o.steps, 1);
+    EXPECT_EQ(o.warm_start_steps, k);
+    SampleOptions os = o;
+    os.seed = 77;
+    Workspace ws(*p, 1);
+    Act a{};
+    ASSERT_TRUE(Sample(*p, ws, in, os, a));
+    Rng rng(77);
+    const int t = k == 0 ? p->diffusion_steps() - 1 : k - 1;
+    const double ab = sch.alpha_bar(t);
+    for (int i = 0; i < 12; ++i) {
+      const double mean = 0.05 * i - 0.2, std = 0.3 + 0.02 * i;
+      const double x0 = k == 0 ? 0.0 : (prev[i] - mean) / std;  // cold: pure noise
+      const double x = std::sqrt(ab) * x0 + std::sqrt(1 - ab) * rng.Normal();
+      const double want = std::clamp(x / std::sqrt(ab), -clip, clip) * std + mean;
+      EXPECT_NEAR(a[i], want, 1e-5 * (1 + std::abs(want))) << "k " << k << " joint " << i;
+    }
+    Act ref{};
+    ASSERT_TRUE(SampleReference(*p, in, os, ref));
+    for (int i = 0; i < 12; ++i) EXPECT_NEAR(ref[i], a[i], 1e-5) << k << i;
+  }
+  // k = 1 from a clean previous action: (nearly) that action back.
+  SampleOptions o1 = ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, 1);
+  o1.seed = 3;
+  const Act back = SampleAlone(*p, in, o1);
+  for (int i = 0; i < 12; ++i) EXPECT_NEAR(back[i], prev[i], 0.1) << i;
+}
+
+TEST_F(PolicyTest, WarmStartRunsOnlyTheLastStepsAndZeroIsTheColdStart) {
+  auto p = RandomPolicy();
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, 20).steps, 20);
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdim, 10, 0.f, 20).steps, 10);
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdim, 10, 0.f, 4).steps, 4);
+  EXPECT_EQ(ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, 0).steps, 60);
+  EXPECT_THAT([&] { ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, 61); },
+              ::testing::ThrowsMessage<std::invalid_argument>(
+                  HasSubstr("warm_start_steps: 0 (off) or 1..60")));
+  EXPECT_THAT([&] { ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, -1); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("warm_start_steps")));
+  const auto in = RandomInput(9);
+  Workspace ws(*p, 2);
+  for (const auto& [kind, steps, k, want] :
+       std::vector<std::tuple<SamplerKind, int, int, int>>{{SamplerKind::kDdpm, 0, 20, 20},
+                                                           {SamplerKind::kDdpm, 0, 0, 60},
+                                                           {SamplerKind::kDdim, 10, 20, 10},
+                                                           {SamplerKind::kDdim, 10, 3, 3}}) {
+    SampleOptions o = ResolveSampleOptions(*p, kind, steps, 0.f, k);
+    o.seed = 5;
+    BeginRow(*p, ws, 1, in, o);
+    EXPECT_EQ(RemainingSteps(ws, 1), want) << k;
+    int calls = 0;
+    const int row = 1;
+    while (RemainingSteps(ws, 1) > 0) StepRows(*p, ws, std::span<const int>(&row, 1)), ++calls;
+    EXPECT_EQ(calls, want);
+  }
+  // Unresolved steps with a warm start are refused, not silently run.
+  SampleOptions bad;
+  bad.warm_start_steps = 20;  // steps still 60
+  EXPECT_THAT([&] { BeginRow(*p, ws, 0, in, bad); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("warm_start_steps 20")));
+  // The warm start changes the action; 0 is the cold start, bit for bit, and the same as the
+  // plain reference path (FastPathMatchesPlainReference) with or without it.
+  SampleOptions cold;
+  cold.seed = 21;
+  SampleOptions zero = ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, 0);
+  zero.seed = 21;
+  SampleOptions warm = ResolveSampleOptions(*p, SamplerKind::kDdpm, 0, 0.f, 20);
+  warm.seed = 21;
+  const Act a_cold = SampleAlone(*p, in, cold), a_zero = SampleAlone(*p, in, zero);
+  EXPECT_EQ(a_cold, a_zero);
+  EXPECT_NE(SampleAlone(*p, in, warm), a_cold);
+  auto p32 = Policy::CreateRandom(proto::ModelArchitecture(), 7, LoadOptions{HiddenWeights::kFp32});
+  for (SampleOptions o : {warm, ResolveSampleOptions(*p, SamplerKind::kDdim, 10, 0.5f, 25)}) {
+    o.seed = 8;
+    const Act fast = SampleAlone(*p32, in, o);
+    Act ref{};
+    ASSERT_TRUE(SampleReference(*p32, in, o, ref));
+    for (int i = 0; i < 12; ++i) EXPECT_NEAR(fast[i], ref[i], 1e-4 * (1 + std::abs(ref[i]))) << i;
+  }
 }
 
 TEST_F(PolicyTest, RefusesBadOptionsAndRows) {

@@ -144,6 +144,43 @@ TEST_F(ServerTest, DdimServesItsStepsAndMatchesTheSampler) {
   for (int j = 0; j < 12; ++j) EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5);
 }
 
+// scheduler.warm_start_steps: a full-quality reply runs the last k steps from the robot's
+// previous action (in its observation), says so in SessionInfo and steps_used, and equals the
+// direct sampler call with the warm start (and not the cold one).
+TEST_F(ServerTest, WarmStartRunsTheLastStepsFromThePreviousActionInTheObservation) {
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_warm_start_steps(20);
+  StartServer(cfg);
+  EXPECT_EQ(server_->scheduler().options().warm_start_steps, 20);
+  auto c = Connect(testing::Go1Profile());
+  EXPECT_EQ(c->info().diffusion_steps(), 20u);
+  const auto o = RandomObservation(5, 43);
+  c->SendObservation(o);
+  auto a = c->ReadAction();
+  ASSERT_TRUE(a);
+  ASSERT_EQ(a->status(), proto::ACTION_OK);
+  EXPECT_EQ(a->steps_used(), 20u);
+  const auto want = DirectAction(*policy_, server_->scheduler().options(), c->session_id(), o,
+                                 testing::Go1Profile());
+  models::SampleOptions cold = server_->scheduler().options();
+  cold.warm_start_steps = 0;
+  cold.steps = 60;
+  const auto cold_action = DirectAction(*policy_, cold, c->session_id(), o, testing::Go1Profile());
+  double moved = 0;
+  for (int j = 0; j < 12; ++j) {
+    EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5);
+    moved += std::abs(a->joint_targets(j) - cold_action[j]);
+  }
+  EXPECT_GT(moved, 1e-3);
+  cfg.mutable_scheduler()->set_warm_start_steps(61);
+  try {
+    Server s(cfg, RandomPolicy(1));
+    ADD_FAILURE() << "accepted warm_start_steps 61";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("scheduler.warm_start_steps"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(ServerTest, TightDeadlinesDegradeToFewerStepsAndSaySo) {
   auto cfg = TestConfig();
   cfg.set_min_deadline_ms(0.001);  // the deadline below may be under the default 1 ms floor
