@@ -3,7 +3,7 @@
 
   python3 server/bench_results/plot_server_bench.py OUT.svg LABEL=FILE.json [LABEL=FILE.json ...]
 
-One panel per sampler (ddpm60, ddim10): p99 round trip (ms, from the intended send time) against
+One panel per sampler key (ddpm60, ddim10, ddpm10_warm10 ...): p99 round trip (ms, from the intended send time) against
 robots at 50 Hz, one line per arm (batched, unbatched) and per run; a point that misses the
 capacity criteria (p99 > 10 ms, >= 0.1 % misses) is drawn hollow, a point with >= 0.1 %
 degraded replies as a cross. Files written before `--runs` existed hold one run at the top
@@ -75,8 +75,8 @@ def main(argv):
     data = [(label, json.load(open(path))) for label, path in files]
     keys = []
     for _, d in data:
-        for k in ("ddpm60", "ddim10"):
-            if k in d and k not in keys:
+        for k, v in d.items():  # ddpm60, ddim10, ddpm10_warm10 (--warm_start_steps), ...
+            if isinstance(v, dict) and ("runs" in v or "batched" in v) and k not in keys:
                 keys.append(k)
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H * len(keys)}" font-family="sans-serif">',
            '<rect width="100%" height="100%" fill="white"/>']
@@ -88,7 +88,9 @@ def main(argv):
                 continue
             criteria = d.get("criteria", {})
             for run, b, u in runs_of(d[key]):
-                series.append((f"{label} batched run {run}: cap {b['capacity_robots']}", "", b["points"]))
+                srv = b.get("capacity_robots_server_misses")
+                srv = f" (server misses only {srv})" if srv is not None else ""
+                series.append((f"{label} batched run {run}: cap {b['capacity_robots']}{srv}", "", b["points"]))
                 series.append((f"{label} unbatched run {run}: cap {u['capacity_robots']}",
                                'stroke-dasharray="2,2"', u["points"]))
         panel(out, 0, H * ki, key, series, criteria)
