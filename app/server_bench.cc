@@ -278,8 +278,9 @@ struct Arm {
 // is measured on one and then the other. A curve's strict ladder stops after `patience` failing
 // points in a row (degraded allowed, every miss counted), exactly as before the server-misses
 // figure existed; the ladder then goes on, for that figure only, until `patience` points in a
-// row fail with only server-caused misses counted. Then up to `bisect` points narrow each
-// full-quality knee: the strict one among the strict ladder's points, then the server-misses one.
+// row fail it (full quality, only server-caused misses counted). Then up to `bisect` points
+// narrow each full-quality knee: the strict one among the strict ladder's points, then the
+// server-misses one.
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
                                 int threads, const std::vector<int>& ladder, double seconds,
@@ -312,7 +313,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       if (a.stopped) continue;
       lc.tcp_port = servers[k]->tcp_port();
       const bool strict = !a.strict_stopped;
-      MeasurePoint(lc, n, strict ? any : any_server, rule, pin,
+      MeasurePoint(lc, n, strict ? any : full_server, rule, pin,
                    strict ? labels[k] : labels[k] + " (server misses only)", strict,
                    &a.curve.points, &a.attempts, &a.stalls, &a.strict);
       const LoadgenResult& r = a.curve.points.back();
@@ -320,7 +321,10 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
         a.fails = Meets(r, any) ? 0 : a.fails + 1;
         if (a.fails >= patience) a.strict_stopped = true;
       }
-      a.server_fails = a.Passes(n, any_server, false) ? 0 : a.server_fails + 1;
+      // Beyond the strict ladder only the full-quality server-misses figure is reported, so
+      // that is what ends it (degraded replies would let an overloaded arm pass for ever).
+      a.server_fails = a.Passes(n, a.strict_stopped && !strict ? full_server : any_server, false)
+                           ? 0 : a.server_fails + 1;
       if (!r.error.empty()) a.strict_stopped = true, a.stopped = true;
       if (a.strict_stopped && a.server_fails >= patience) a.stopped = true;
     }
