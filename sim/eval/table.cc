@@ -249,6 +249,7 @@ proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& con
   if (config.controller() == "policy") {
     out.set_sampler(config.sampler());
     out.set_steps(config.steps());
+    out.set_warm_start_steps(config.warm_start_steps());
   }
   for (const auto& c : t.cells) {
     proto::EvalCell* cell = out.add_cells();

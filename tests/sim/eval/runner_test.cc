@@ -151,6 +151,17 @@ TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
   EXPECT_EQ(back.first_seed(), static_cast<double>(config.seed()));
   EXPECT_EQ(back.seeds(), 3);
   EXPECT_EQ(back.model(), "morphdloco-0123456789ab");
+  EXPECT_EQ(back.sampler(), "");  // not a policy run: no sampler named
+  // A policy run names how it sampled, warm start included.
+  proto::EvalConfig policy = config;
+  policy.set_controller("policy");
+  policy.set_sampler("ddim");
+  policy.set_steps(10);
+  policy.set_warm_start_steps(7);
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(TableJson(t, policy), &back).ok());
+  EXPECT_EQ(back.sampler(), "ddim");
+  EXPECT_EQ(back.steps(), 10);
+  EXPECT_EQ(back.warm_start_steps(), 7);
 }
 
 TEST_F(RunnerTest, DownhillDescendsAndCombinedCommandsEveryAxisAndChecksEach) {
