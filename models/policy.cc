@@ -226,11 +226,13 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
   if (L.diffusion && opt.steps < 1)
     throw std::invalid_argument("BeginRow: steps " + std::to_string(opt.steps) +
                                 " (resolve the options with ResolveSampleOptions)");
-  if (L.diffusion && opt.warm_start_steps == 0) ResolveSampleOptions(p, opt.kind, opt.steps, opt.eta);
-  if (L.diffusion && opt.warm_start_steps != 0) {
-    // Resolved options hold the steps the warm start runs; check both against the rule.
-    const SampleOptions r = ResolveSampleOptions(
-        p, opt.kind, opt.kind == SamplerKind::kDdpm ? 0 : opt.steps, opt.eta, opt.warm_start_steps);
+  const bool warm = opt.warm_start_steps != 0;
+  if (L.diffusion) {
+    // Check the options against the rule; resolved, they hold the steps a row runs (a warm DDPM
+    // start runs k of them, so it is resolved from 0 = "the model's K").
+    const SampleOptions r =
+        ResolveSampleOptions(p, opt.kind, warm && opt.kind == SamplerKind::kDdpm ? 0 : opt.steps,
+                             opt.eta, opt.warm_start_steps);
     if (r.steps != opt.steps)
       throw std::invalid_argument("BeginRow: steps " + std::to_string(opt.steps) +
                                   " with warm_start_steps " + std::to_string(opt.warm_start_steps) +
@@ -299,29 +301,24 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
     w.n_ts[row] = 1;
     ts[0] = 0;
   } else {
-    if (opt.warm_start_steps == 0) {
-      if (opt.kind == SamplerKind::kDdpm) {
-        w.n_ts[row] = K;
-        for (int i = 0; i < K; ++i) ts[i] = K - 1 - i;
-      } else {
-        w.n_ts[row] = opt.steps;
-        w.ddim[row] = 1;
-        w.eta[row] = opt.eta;
+    // The chain's first timestep: K - 1 from pure noise, k - 1 for a warm start.
+    const int t0 = warm ? opt.warm_start_steps - 1 : K - 1;
+    if (opt.kind == SamplerKind::kDdpm) {
+      w.n_ts[row] = t0 + 1;
+      for (int i = 0; i <= t0; ++i) ts[i] = t0 - i;
+    } else {
+      w.n_ts[row] = opt.steps;
+      w.ddim[row] = 1;
+      w.eta[row] = opt.eta;
+      if (warm)
+        Schedule::ShortenedTimesteps(t0, opt.steps, ts);
+      else
         Schedule::DdimTimesteps(K, opt.steps, ts);
-      }
+    }
+    if (!warm) {
       for (int i = 0; i < L.action_dim; ++i) x[i] = static_cast<float>(w.rng[row].Normal());
     } else {
-      // Warm start: x_{k-1} ~ q(. | x0 = the previous action, normalised), then the last steps.
-      const int t0 = opt.warm_start_steps - 1;
-      if (opt.kind == SamplerKind::kDdpm) {
-        w.n_ts[row] = opt.warm_start_steps;
-        for (int i = 0; i < opt.warm_start_steps; ++i) ts[i] = t0 - i;
-      } else {
-        w.n_ts[row] = opt.steps;
-        w.ddim[row] = 1;
-        w.eta[row] = opt.eta;
-        Schedule::ShortenedTimesteps(t0, opt.steps, ts);
-      }
+      // Warm start: x_{k-1} ~ q(. | x0 = the previous action, normalised).
       const double ab = p.schedule().alpha_bar(t0);
       const float a_x0 = static_cast<float>(std::sqrt(ab)), a_z = static_cast<float>(std::sqrt(1.0 - ab));
       const float clip = static_cast<float>(p.schedule().x0_clip());
