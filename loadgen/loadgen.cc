@@ -171,23 +171,20 @@ struct ReplyTally {
         (a.status() == proto::ACTION_OK ? res->ok : res->degraded)++;
         steps_sum += a.steps_used();
         ++steps_n;
-        switch (AttributeLate(lat, usable_ns, server_us, deadline_ms)) {
-          case Lateness::kInTime: break;
-          case Lateness::kServer:
-            ++res->late;
+        if (const Lateness l = AttributeLate(lat, usable_ns, server_us, deadline_ms);
+            l != Lateness::kInTime) {
+          ++res->late;
+          res->late_send_lag_max_us = std::max(res->late_send_lag_max_us, send_lag_ns / 1000.0);
+          if (l == Lateness::kServer) {
             ++res->late_server;
-            break;
-          case Lateness::kOutside:
-            ++res->late;
+          } else {
             ++res->late_outside;
             if (LateBySendLag(lat, send_lag_ns, usable_ns)) ++res->late_outside_send_lag;
             res->late_transit_max_us =
                 std::max(res->late_transit_max_us,
                          (lat - send_lag_ns) / 1000.0 - static_cast<double>(server_us));
-            break;
+          }
         }
-        if (lat > usable_ns)
-          res->late_send_lag_max_us = std::max(res->late_send_lag_max_us, send_lag_ns / 1000.0);
         res->rtt.Record(static_cast<uint64_t>(std::max<int64_t>(lat, 0) / 1000));
         break;
       case proto::ACTION_SHED: ++res->shed; res->rtt.RecordMissing(); break;
