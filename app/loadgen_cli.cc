@@ -71,6 +71,7 @@ int RunLoadgen(const std::vector<std::string>& argv) {
   c.usable_ms = flags.usable_ms();
   c.requested_deadline_ms = flags.deadline_ms();
   c.seed = flags.seed();
+  c.keep_awake = flags.keep_awake();
   CapacityCriteria crit;
   crit.p99_ms = flags.p99_ms();
   crit.max_miss_fraction = flags.max_miss();

@@ -127,13 +127,15 @@ unsigned long long U(uint64_t v) { return static_cast<unsigned long long>(v); }
 void PrintPoint(const LoadgenResult& r, void* label) {
   std::fprintf(stderr,
                "  [%s] %3d robots: p50 %6.2f ms  p99 %7.2f ms  miss %6.3f %% (late %llu = server %llu + "
-               "outside %llu [send lag %llu], lost %llu, shed %llu, dx %llu)  server-caused miss %6.3f %%  "
-               "degraded %6.3f %%  batch %.1f  server p99 %.2f ms  send lag p99 %.0f us\n",
+               "outside %llu [send lag %llu, receive lag %llu, both %llu], lost %llu, shed %llu, dx %llu)  "
+               "server-caused miss %6.3f %%  degraded %6.3f %%  batch %.1f  server p99 %.2f ms  "
+               "send lag p99 %.0f us  receive lag p99 %.0f us\n",
                static_cast<const char*>(label), r.robots, r.p_ms(0.5),
                std::min(r.p_ms(0.99), 9999.0), 100 * r.miss_fraction(), U(r.late), U(r.late_server),
-               U(r.late_outside), U(r.late_outside_send_lag), U(r.lost), U(r.shed),
-               U(r.deadline_exceeded), 100 * r.server_miss_fraction(), 100 * r.degraded_fraction(),
-               r.mean_batch_rows, r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us);
+               U(r.late_outside), U(r.late_outside_send_lag), U(r.late_outside_receive_lag),
+               U(r.late_outside_own_lag), U(r.lost), U(r.shed), U(r.deadline_exceeded),
+               100 * r.server_miss_fraction(), 100 * r.degraded_fraction(), r.mean_batch_rows,
+               r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us, r.receive_lag_p99_us);
 }
 
 // The host's wake-up punctuality (proto HostJitter): one thread, 2 ms ticks, `seconds` long.
@@ -285,7 +287,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
                                 int threads, const std::vector<int>& ladder, double seconds,
                                 const RetryRule& rule, int bisect, int patience,
-                                const Pinning& pin, const std::string& key) {
+                                const Pinning& pin, const std::string& key, bool keep_awake) {
   proto::ServeConfig cb = base_config, cu = base_config;
   cb.mutable_scheduler()->set_max_batch(max_batch);
   cb.mutable_scheduler()->set_threads(threads);
@@ -298,6 +300,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
   LoadgenConfig lc;
   lc.credential = base_config.credential();
   lc.seconds = seconds;
+  lc.keep_awake = keep_awake;
   CapacityCriteria any;
   CapacityCriteria full;
   full.max_degraded_fraction = 0.001;
@@ -494,6 +497,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
   head.set_stall_retries(flags.stall_retries());
   head.set_loadgen_pinned(pin.on);
   head.set_pin_note(pin.note);
+  head.set_keep_awake(flags.keep_awake());
   head.set_load_before(LoadAverage());
   {
     char buf[32];
@@ -508,6 +512,13 @@ int RunServerBench(const std::vector<std::string>& argv) {
     const auto& j = head.host_jitter();
     std::fprintf(stderr, "host wake-up jitter: p50 %.0f us, p99 %.0f, p999 %.0f, max %.0f; %.0f of %.0f over 2 ms, %.0f over 5 ms\n",
                  j.p50_us(), j.p99_us(), j.p999_us(), j.max_us(), j.over_2ms(), j.wakeups(), j.over_5ms());
+    if (flags.keep_awake()) {
+      const KeepAwake awake(true);
+      *head.mutable_host_jitter_keep_awake() = MeasureHostJitter(flags.jitter_s());
+      const auto& k = head.host_jitter_keep_awake();
+      std::fprintf(stderr, "host wake-up jitter, CPUs kept awake (%d spinners): p50 %.0f us, p99 %.0f, p999 %.0f, max %.0f; %.0f of %.0f over 2 ms, %.0f over 5 ms\n",
+                   awake.running(), k.p50_us(), k.p99_us(), k.p999_us(), k.max_us(), k.over_2ms(), k.wakeups(), k.over_5ms());
+    }
     pin.Apply(pin.server);
   }
   proto::ServerBenchCriteria* criteria = head.mutable_criteria();
@@ -553,7 +564,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
       const Roofline before = MeasureRoofline(*policy, opts, max_batch, 2.0);
       const auto [batched, unbatched] =
           RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, rule, flags.bisect(),
-                  flags.patience(), pin, key);
+                  flags.patience(), pin, key, flags.keep_awake());
       pin.Apply(pin.server);
       const Roofline after = MeasureRoofline(*policy, opts, max_batch, 2.0);
       // The machine's load drifts; the mean of before and after is the baseline.

@@ -4,13 +4,18 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cerrno>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -28,10 +33,34 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr int kRing = 512;  // in-flight requests remembered per robot (10 s at 50 Hz)
+constexpr int kAhead = 64;  // datagrams sealed ahead of their send time, at most
+constexpr int64_t kLookaheadNs = 2000000;  // ... and at most this far ahead
+constexpr int kRecvBatch = 32;  // datagrams taken per receive call, at most
 
-int64_t Ns(Clock::time_point t) {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+// The generator's one clock: CLOCK_MONOTONIC in ns, and one timer path, absolute
+// clock_nanosleep on that clock.
+int64_t NowNs() {
+  timespec t;
+  ::clock_gettime(CLOCK_MONOTONIC, &t);
+  return int64_t{t.tv_sec} * 1000000000 + t.tv_nsec;
 }
+
+// The clock the kernel stamps a received datagram with (SO_TIMESTAMPNS).
+int64_t RealNs() {
+  timespec t;
+  ::clock_gettime(CLOCK_REALTIME, &t);
+  return int64_t{t.tv_sec} * 1000000000 + t.tv_nsec;
+}
+
+void SleepUntilNs(int64_t t) {
+  const timespec ts{static_cast<time_t>(t / 1000000000), static_cast<long>(t % 1000000000)};
+  while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+// A generator thread wakes when its timer says, not up to 50 us later (the default slack).
+void TightTimerSlack() { ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL); }
+
 
 proto::RobotProfile Profile(int i) {
   // Go1, Stoch 4, Stoch 5 (paper Table I), in turn
@@ -144,23 +173,24 @@ void PrepareRobot(std::mt19937_64& rng, Robot* r) {
   r->obs.add_gait(0.f);
 }
 
-// When the run's sends are due, and what counts as measured and in time.
+// When the run's sends are due (NowNs), and what counts as measured and in time.
 struct Schedule {
-  Clock::time_point t0, measure_from, t_end;
-  int64_t measure_from_ns = 0;
+  int64_t t0_ns = 0, measure_from_ns = 0, t_end_ns = 0;
+  int64_t period_ns = 0;
   int64_t usable_ns = 0;
-  double period = 0;
 };
 
-// Counts one authenticated answer into `res` (received `lat` ns after its intended send).
+// Counts one authenticated answer into `res` (received `lat` ns after its intended send; the
+// receiver read it `recv_lag_ns` after the kernel queued it, -1 if unknown).
 struct ReplyTally {
   double batch_sum = 0, steps_sum = 0;
   uint64_t batch_n = 0, steps_n = 0;
   void Record(const proto::Action& a, int64_t lat, int64_t usable_ns, int64_t send_lag_ns,
-              double deadline_ms, LoadgenResult* res) {
+              int64_t recv_lag_ns, double deadline_ms, LoadgenResult* res) {
     const uint64_t server_us = uint64_t{a.queue_us()} + a.compute_us();
     if (a.status() == proto::ACTION_OK || a.status() == proto::ACTION_DEGRADED)
       res->server.Record(server_us);
+    if (recv_lag_ns >= 0) res->receive_lag.Record(static_cast<uint64_t>(recv_lag_ns / 1000));
     if (a.batch_rows() > 0) {
       batch_sum += a.batch_rows();
       ++batch_n;
@@ -180,6 +210,9 @@ struct ReplyTally {
           } else {
             ++res->late_outside;
             if (LateBySendLag(lat, send_lag_ns, usable_ns)) ++res->late_outside_send_lag;
+            if (recv_lag_ns >= 0 && LateBySendLag(lat, recv_lag_ns, usable_ns))
+              ++res->late_outside_receive_lag;
+            if (LateByOwnLag(lat, send_lag_ns, recv_lag_ns, usable_ns)) ++res->late_outside_own_lag;
             res->late_transit_max_us =
                 std::max(res->late_transit_max_us,
                          (lat - send_lag_ns) / 1000.0 - static_cast<double>(server_us));
@@ -196,106 +229,212 @@ struct ReplyTally {
 };
 
 // The receiver thread: authenticate, match to its intended send time, record, until `stop`.
+// One blocking recvmmsg per wake-up takes every reply queued by then (MSG_WAITFORONE); the
+// socket's receive timeout (20 ms) lets it look at `stop`. Each reply's latency is read at the
+// return of that call; the kernel's receive stamp says how long it had waited for the thread.
 void Receive(int udp, const std::unordered_map<uint64_t, int>& by_session,
              std::vector<Robot>& robots, const Schedule& s, const std::atomic<bool>& stop,
              std::atomic<uint64_t>& answered, LoadgenResult* res) {
-  uint8_t b[4096];
+  TightTimerSlack();
+  constexpr size_t kCtl = CMSG_SPACE(sizeof(timespec));
+  std::vector<uint8_t> bufs(kRecvBatch * wire::kMaxDatagram);
+  std::vector<char> ctl(kRecvBatch * kCtl);
+  std::vector<iovec> iov(kRecvBatch);
+  std::vector<mmsghdr> mm(kRecvBatch);
   proto::Action a;
   ReplyTally tally;
   while (!stop.load(std::memory_order_relaxed)) {
-    pollfd p{udp, POLLIN, 0};
-    if (::poll(&p, 1, 20) <= 0) continue;
-    const ssize_t n = ::recv(udp, b, sizeof b, 0);
-    const auto now_ns = Ns(Clock::now());
-    if (n <= 0) continue;
-    std::span<const uint8_t> d(b, static_cast<size_t>(n));
-    wire::DatagramHeader h;
-    std::string_view payload;
-    if (wire::PeekDatagram(d, wire::DatagramKind::kAction, &h) != wire::DatagramError::kNone)
-      continue;
-    auto it = by_session.find(h.session_id);
-    if (it == by_session.end()) continue;
-    Robot& r = robots[it->second];
-    if (wire::OpenDatagram(d, r.key, &payload) != wire::DatagramError::kNone) continue;
-    if (!a.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) continue;
-    const int slot = static_cast<int>(a.sequence() % kRing);
-    if (r.slot_seq[slot].load(std::memory_order_acquire) != a.sequence()) continue;
-    const int64_t intended = r.intended_ns[slot].load(std::memory_order_relaxed);
-    if (intended < s.measure_from_ns) continue;
-    const int64_t send_lag = r.send_lag_ns[slot].load(std::memory_order_relaxed);
-    r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
-    answered.fetch_add(1, std::memory_order_relaxed);
-    tally.Record(a, now_ns - intended, s.usable_ns, send_lag, r.deadline_ms, res);
+    for (int j = 0; j < kRecvBatch; ++j) {
+      iov[j] = {bufs.data() + j * wire::kMaxDatagram, wire::kMaxDatagram};
+      mm[j] = {};
+      mm[j].msg_hdr.msg_iov = &iov[j];
+      mm[j].msg_hdr.msg_iovlen = 1;
+      mm[j].msg_hdr.msg_control = ctl.data() + j * kCtl;
+      mm[j].msg_hdr.msg_controllen = kCtl;
+    }
+    const int got = ::recvmmsg(udp, mm.data(), kRecvBatch, MSG_WAITFORONE, nullptr);
+    if (got <= 0) continue;
+    const int64_t now_ns = NowNs(), now_real = RealNs();
+    for (int j = 0; j < got; ++j) {
+      int64_t recv_lag = -1;
+      for (cmsghdr* cm = CMSG_FIRSTHDR(&mm[j].msg_hdr); cm; cm = CMSG_NXTHDR(&mm[j].msg_hdr, cm))
+        if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SCM_TIMESTAMPNS) {
+          timespec ts;
+          std::memcpy(&ts, CMSG_DATA(cm), sizeof ts);
+          recv_lag = std::max<int64_t>(0, now_real - (int64_t{ts.tv_sec} * 1000000000 + ts.tv_nsec));
+        }
+      std::span<const uint8_t> d(bufs.data() + j * wire::kMaxDatagram, mm[j].msg_len);
+      wire::DatagramHeader h;
+      std::string_view payload;
+      if (wire::PeekDatagram(d, wire::DatagramKind::kAction, &h) != wire::DatagramError::kNone)
+        continue;
+      auto it = by_session.find(h.session_id);
+      if (it == by_session.end()) continue;
+      Robot& r = robots[it->second];
+      if (wire::OpenDatagram(d, r.key, &payload) != wire::DatagramError::kNone) continue;
+      if (!a.ParseFromArray(payload.data(), static_cast<int>(payload.size()))) continue;
+      const int slot = static_cast<int>(a.sequence() % kRing);
+      if (r.slot_seq[slot].load(std::memory_order_acquire) != a.sequence()) continue;
+      const int64_t intended = r.intended_ns[slot].load(std::memory_order_relaxed);
+      if (intended < s.measure_from_ns) continue;
+      const int64_t send_lag = r.send_lag_ns[slot].load(std::memory_order_relaxed);
+      r.slot_seq[slot].store(0, std::memory_order_relaxed);  // answered once
+      answered.fetch_add(1, std::memory_order_relaxed);
+      tally.Record(a, now_ns - intended, s.usable_ns, send_lag, recv_lag, r.deadline_ms, res);
+    }
   }
   res->mean_batch_rows = tally.batch_n ? tally.batch_sum / tally.batch_n : 0;
   res->mean_steps = tally.steps_n ? tally.steps_sum / tally.steps_n : 0;
 }
 
-// Sends `m` on every robot's control connection without blocking (and drops what the
+// One robot's heartbeat on its control connection, without blocking (and drops what the
 // server sent there).
-void SendToAll(std::vector<Robot>& robots, const proto::ControlMessage& m) {
-  std::string f;
-  wire::AppendFrame(m, &f);
+void Heartbeat(const Robot& r, const std::string& frame) {
   char sink[4096];
-  for (auto& r : robots) {
-    ::send(r.tcp, f.data(), f.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
-    while (::recv(r.tcp, sink, sizeof sink, MSG_DONTWAIT) > 0) {
-    }
+  ::send(r.tcp, frame.data(), frame.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+  while (::recv(r.tcp, sink, sizeof sink, MSG_DONTWAIT) > 0) {
   }
 }
 
+// A datagram sealed ahead of its send time.
+struct Outgoing {
+  int robot = 0;
+  uint64_t seq = 0;
+  int64_t intended_ns = 0;
+  std::string datagram;
+};
+
 // The sender, on the fixed schedule (the calling thread): robots in phase order each period
-// until t_end. Returns the measured sends; their lag behind the schedule goes into `lag`.
+// until t_end. The datagrams due within the next 2 ms (at most 64) are serialised and sealed
+// while the thread is early, so that a wake-up only stamps and sends: everything due by then
+// goes out in one sendmmsg (never a datagram before its time). Each robot's heartbeat (every
+// second) follows one of its sends, so the heartbeats do not come all at once. Returns the
+// measured sends; their lag behind the schedule goes into `lag`.
 uint64_t Send(int udp, sockaddr_in data, std::vector<Robot>& robots, const Schedule& s,
               LatencyHistogram* lag) {
-  std::vector<int> order(robots.size());
-  for (size_t i = 0; i < robots.size(); ++i) order[i] = static_cast<int>(i);
+  TightTimerSlack();
+  const size_t n = robots.size();
+  std::vector<int> order(n);
+  for (size_t i = 0; i < n; ++i) order[i] = static_cast<int>(i);
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return robots[a].phase_s < robots[b].phase_s; });
+  std::vector<int64_t> first_ns(n);  // robot order[i]'s first send
+  for (size_t i = 0; i < n; ++i)
+    first_ns[i] = s.t0_ns + std::llround(robots[order[i]].phase_s * 1e9);
+  // The events in time order: tick k of order[i] (phases lie within one period).
+  uint64_t k = 0;
+  size_t i = 0;
+  auto next_due = [&] { return first_ns[i] + static_cast<int64_t>(k) * s.period_ns; };
+  bool more = n > 0 && next_due() < s.t_end_ns;
+  std::vector<Outgoing> ring(kAhead);
+  for (auto& o : ring) o.datagram.reserve(wire::kMaxDatagram);
+  size_t head = 0, count = 0;
+  std::string payload;
+  auto prepare = [&] {
+    Outgoing& o = ring[(head + count) % kAhead];
+    Robot& r = robots[order[i]];
+    o.robot = order[i];
+    o.seq = k + 1;
+    o.intended_ns = next_due();
+    r.obs.set_sequence(o.seq);
+    r.obs.set_client_send_time_us(static_cast<uint64_t>(o.intended_ns / 1000));
+    r.obs.SerializeToString(&payload);
+    wire::SealDatagram(wire::DatagramKind::kObservation, r.session, r.key, payload, &o.datagram);
+    ++count;
+    if (++i == n) i = 0, ++k;
+    more = next_due() < s.t_end_ns;
+  };
+  const uint64_t heartbeat_every =
+      std::max<int64_t>(1, std::llround(1e9 / static_cast<double>(s.period_ns)));
+  std::string heartbeat;
+  {
+    proto::ControlMessage hb;
+    hb.mutable_heartbeat()->set_client_time_us(0);
+    wire::AppendFrame(hb, &heartbeat);
+  }
+  std::vector<mmsghdr> mm(kAhead);
+  std::vector<iovec> iov(kAhead);
   uint64_t measured = 0;
-  std::string payload, datagram;
-  auto next_heartbeat = s.t0 + std::chrono::seconds(1);
-  for (uint64_t k = 0;; ++k) {
-    bool any = false;
-    for (int i : order) {
-      Robot& r = robots[i];
-      const auto intended = s.t0 + std::chrono::duration_cast<Clock::duration>(
-                                       std::chrono::duration<double>(r.phase_s + k * s.period));
-      if (intended >= s.t_end) continue;
-      any = true;
-      std::this_thread::sleep_until(intended);
-      const uint64_t seq = k + 1;
-      const int slot = static_cast<int>(seq % kRing);
-      r.intended_ns[slot].store(Ns(intended), std::memory_order_relaxed);
-      // Stamped before the datagram is sealed and sent (the reply may beat a later stamp).
-      r.send_lag_ns[slot].store(std::max<int64_t>(0, Ns(Clock::now()) - Ns(intended)),
-                                std::memory_order_relaxed);
-      r.slot_seq[slot].store(seq, std::memory_order_release);
-      r.obs.set_sequence(seq);
-      r.obs.set_client_send_time_us(static_cast<uint64_t>(Ns(intended) / 1000));
-      r.obs.SerializeToString(&payload);
-      wire::SealDatagram(wire::DatagramKind::kObservation, r.session, r.key, payload, &datagram);
-      ::sendto(udp, datagram.data(), datagram.size(), 0, reinterpret_cast<sockaddr*>(&data),
-               sizeof data);
-      const auto sent = Clock::now();
-      if (intended >= s.measure_from) {
-        ++measured;
-        lag->Record(static_cast<uint64_t>(
-            std::chrono::duration_cast<std::chrono::microseconds>(sent - intended).count()));
+  for (;;) {
+    const int64_t now = NowNs();
+    while (more && count < kAhead && (count == 0 || next_due() <= now + kLookaheadNs)) prepare();
+    if (count == 0) break;
+    SleepUntilNs(ring[head].intended_ns);
+    const int64_t before = NowNs();
+    size_t m = 0;
+    for (; m < count; ++m) {
+      Outgoing& o = ring[(head + m) % kAhead];
+      if (o.intended_ns > before) break;
+      Robot& r = robots[o.robot];
+      const int slot = static_cast<int>(o.seq % kRing);
+      r.intended_ns[slot].store(o.intended_ns, std::memory_order_relaxed);
+      // Stamped before the datagram is sent (the reply may beat a later stamp).
+      r.send_lag_ns[slot].store(before - o.intended_ns, std::memory_order_relaxed);
+      r.slot_seq[slot].store(o.seq, std::memory_order_release);
+      iov[m] = {o.datagram.data(), o.datagram.size()};
+      mm[m] = {};
+      mm[m].msg_hdr.msg_name = &data;
+      mm[m].msg_hdr.msg_namelen = sizeof data;
+      mm[m].msg_hdr.msg_iov = &iov[m];
+      mm[m].msg_hdr.msg_iovlen = 1;
+    }
+    for (size_t done = 0; done < m;) {
+      const int sent = ::sendmmsg(udp, mm.data() + done, static_cast<unsigned>(m - done), 0);
+      if (sent > 0) {
+        done += static_cast<size_t>(sent);
+      } else if (errno != EINTR) {
+        ++done;  // not sent: counted as sent and then lost, as a dropped datagram would be
       }
     }
-    if (!any) break;
-    if (Clock::now() > next_heartbeat) {  // keep the sessions alive on long runs
-      next_heartbeat += std::chrono::seconds(1);
-      proto::ControlMessage hb;
-      hb.mutable_heartbeat()->set_client_time_us(0);
-      SendToAll(robots, hb);
+    const int64_t after = NowNs();
+    for (size_t j = 0; j < m; ++j) {
+      const Outgoing& o = ring[(head + j) % kAhead];
+      if (o.intended_ns >= s.measure_from_ns) {
+        ++measured;
+        lag->Record(static_cast<uint64_t>((after - o.intended_ns) / 1000));
+      }
+      if (o.seq % heartbeat_every == 0) Heartbeat(robots[o.robot], heartbeat);  // keep the session alive
     }
+    head = (head + m) % kAhead;
+    count -= m;
   }
   return measured;
 }
 
 }  // namespace
+
+KeepAwake::KeepAwake(bool on) {
+  if (!on) return;
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (::pthread_getaffinity_np(::pthread_self(), sizeof allowed, &allowed) != 0) return;
+  for (int c = 0; c < CPU_SETSIZE; ++c) {
+    if (!CPU_ISSET(c, &allowed)) continue;
+    threads_.emplace_back([this, c] {
+      cpu_set_t one;
+      CPU_ZERO(&one);
+      CPU_SET(c, &one);
+      ::pthread_setaffinity_np(::pthread_self(), sizeof one, &one);
+      sched_param p{};
+      const bool idle = ::pthread_setschedparam(::pthread_self(), SCHED_IDLE, &p) == 0;
+      if (idle) running_.fetch_add(1);
+      decided_.fetch_add(1);
+      if (!idle) return;  // never spin at a priority that competes
+      while (!stop_.load(std::memory_order_relaxed)) {
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#endif
+      }
+    });
+  }
+  // Report only once every spinner has decided (running() is read right after).
+  while (decided_.load() < static_cast<int>(threads_.size())) std::this_thread::yield();
+}
+
+KeepAwake::~KeepAwake() {
+  stop_.store(true);
+  for (auto& t : threads_) t.join();
+}
 
 LoadgenResult RunLoad(const LoadgenConfig& c) {
   LoadgenResult res;
@@ -332,33 +471,40 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
   int buf = 4 << 20;
   ::setsockopt(udp, SOL_SOCKET, SO_RCVBUF, &buf, sizeof buf);
   ::setsockopt(udp, SOL_SOCKET, SO_SNDBUF, &buf, sizeof buf);
+  int one = 1;
+  ::setsockopt(udp, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one);  // receive lag
+  const timeval rcv_timeout{0, 20000};                                 // the receiver looks at `stop`
+  ::setsockopt(udp, SOL_SOCKET, SO_RCVTIMEO, &rcv_timeout, sizeof rcv_timeout);
   sockaddr_in data = server;
   data.sin_port = htons(udp_port);
 
   Schedule s;
-  s.period = period;
-  s.t0 = Clock::now() + std::chrono::milliseconds(20);
-  s.measure_from = s.t0 + std::chrono::duration_cast<Clock::duration>(
-                              std::chrono::duration<double>(c.warmup_seconds));
-  s.t_end = s.measure_from + std::chrono::duration_cast<Clock::duration>(
-                                 std::chrono::duration<double>(c.seconds));
-  s.measure_from_ns = Ns(s.measure_from);
+  s.period_ns = std::llround(period * 1e9);
+  s.t0_ns = NowNs() + 20000000;
+  s.measure_from_ns = s.t0_ns + std::llround(c.warmup_seconds * 1e9);
+  s.t_end_ns = s.measure_from_ns + std::llround(c.seconds * 1e9);
   s.usable_ns = static_cast<int64_t>(c.usable_ms * 1e6);
 
   std::atomic<bool> stop{false};
   std::atomic<uint64_t> answered{0};
-  std::thread receiver(
-      [&] { Receive(udp, by_session, robots, s, stop, answered, &res); });
   LatencyHistogram lag;
-  const uint64_t measured = Send(udp, data, robots, s, &lag);
-  // Drain late replies, then stop
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  stop.store(true);
-  receiver.join();
+  uint64_t measured = 0;
+  {
+    const KeepAwake awake(c.keep_awake);
+    std::thread receiver(
+        [&] { Receive(udp, by_session, robots, s, stop, answered, &res); });
+    measured = Send(udp, data, robots, s, &lag);
+    // Drain late replies, then stop
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    stop.store(true);
+    receiver.join();
+    res.keep_awake_cpus = awake.running();
+  }
   res.sent = measured;
   res.lost = measured - std::min(measured, answered.load());
   for (uint64_t i = 0; i < res.lost; ++i) res.rtt.RecordMissing();
   res.send_lag_p99_us = lag.QuantileUs(0.99);
+  res.receive_lag_p99_us = res.receive_lag.QuantileUs(0.99);
   // Goodbye
   proto::ControlMessage bye;
   bye.mutable_goodbye()->set_reason("loadgen done");
@@ -380,6 +526,11 @@ Lateness AttributeLate(int64_t latency_ns, int64_t usable_ns, uint64_t server_us
 
 bool LateBySendLag(int64_t latency_ns, int64_t send_lag_ns, int64_t usable_ns) {
   return latency_ns > usable_ns && latency_ns - send_lag_ns <= usable_ns;
+}
+
+bool LateByOwnLag(int64_t latency_ns, int64_t send_lag_ns, int64_t receive_lag_ns,
+                  int64_t usable_ns) {
+  return LateBySendLag(latency_ns, send_lag_ns + std::max<int64_t>(receive_lag_ns, 0), usable_ns);
 }
 
 bool Meets(const LoadgenResult& r, const CapacityCriteria& c) {
@@ -457,6 +608,10 @@ proto::LoadgenPoint PointMessage(const LoadgenResult& r) {
   p.set_late_transit_max_ms(json::Fixed(r.late_transit_max_us / 1000.0, 3));
   p.set_server_miss_fraction(json::Fixed(r.server_miss_fraction(), 5));
   p.set_server_deadline_ms(r.server_deadline_ms);
+  p.set_receive_lag_p99_us(json::Fixed(r.receive_lag_p99_us, 0));
+  p.set_late_outside_receive_lag(r.late_outside_receive_lag);
+  p.set_late_outside_own_lag(r.late_outside_own_lag);
+  if (r.keep_awake_cpus > 0) p.set_keep_awake_cpus(r.keep_awake_cpus);
   if (!r.error.empty()) p.set_error(r.error);
   return p;
 }

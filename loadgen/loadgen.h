@@ -16,14 +16,24 @@
 // the server's deadline and was late outside that span (`late_outside`): the generator sent it
 // late, or the kernel, the server's receive thread or the generator's receive thread woke late.
 // Of those, `late_outside_send_lag` were late by no more than the generator's own send lag for
-// that request (sent on time, the reply would have been in time).
+// that request (sent on time, the reply would have been in time). The receiver reads the
+// kernel's receive stamp of each reply (SO_TIMESTAMPNS): `receive_lag` is how long a reply had
+// waited in the generator's socket for its thread, `late_outside_receive_lag` the late replies
+// that lag explains alone and `late_outside_own_lag` those the generator's two lags (send and
+// receive) explain together. These only say where; what counts as a miss is unchanged.
+//
+// Cost (loadgen/README.md): one sleep per batch of due sends (absolute clock_nanosleep on
+// CLOCK_MONOTONIC, 1 ns timer slack), datagrams sealed before they are due and sent together
+// by one sendmmsg, one recvmmsg per receiver wake-up, no allocation per request.
 //
 // Thread-safety: RunLoad is reentrant (each call owns its sockets and threads: one sender, one
 // receiver). Blocking; returns after `seconds` plus a short drain.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "loadgen/latency_histogram.h"
@@ -42,6 +52,11 @@ struct LoadgenConfig {
   double usable_ms = 10;           // a reply later than this after the intended send is a miss
   double requested_deadline_ms = 0;  // Hello.requested_deadline_ms (0 = server default)
   uint64_t seed = 1;               // phases and synthetic observations
+  // While the point runs, one SCHED_IDLE thread per CPU the calling thread may use spins, so
+  // that no CPU idles (a VM's halted CPU wakes ms late; loadgen/README.md). Any other thread,
+  // the server's included, takes such a CPU at once. Off by default (KeepAwake: it measured
+  // worse on the 2-cpu VM).
+  bool keep_awake = false;
 };
 
 struct LoadgenResult {
@@ -56,10 +71,15 @@ struct LoadgenResult {
   double late_send_lag_max_us = 0;     // the largest send lag of a late request
   double late_transit_max_us = 0;      // of late_outside: the largest round trip minus send lag
                                        // minus server time (kernel, wake-ups of both ends)
+  uint64_t late_outside_receive_lag = 0;  // of `late_outside`: explained by the receive lag
+  uint64_t late_outside_own_lag = 0;  // of `late_outside`: explained by send + receive lag
   double server_deadline_ms = 0;       // the deadline SessionInfo granted (robot 0's)
   LatencyHistogram rtt;     // us from the intended send time; misses rank last
   LatencyHistogram server;  // us, receipt -> reply on the server (queue_us + compute_us)
+  LatencyHistogram receive_lag;  // us, kernel receipt -> read by the receiver (answered requests)
   double send_lag_p99_us = 0;  // how late the generator itself sent (its own health)
+  double receive_lag_p99_us = 0;  // how late its receiver read the replies
+  int keep_awake_cpus = 0;     // keep_awake: spinners that ran at SCHED_IDLE
   double mean_batch_rows = 0;  // Action.batch_rows over answered requests
   double mean_steps = 0;       // Action.steps_used over OK/DEGRADED
   std::string error;           // set when sessions could not be opened
@@ -76,6 +96,27 @@ struct LoadgenResult {
 
 LoadgenResult RunLoad(const LoadgenConfig& config);
 
+// `LoadgenConfig::keep_awake`, for as long as it lives: one thread per CPU the creating thread
+// may run on, pinned there at SCHED_IDLE, spinning on `pause`. A CPU that never idles is never
+// halted, and a VM's hypervisor wakes a halted virtual CPU late (ms on this machine). Any
+// thread of another policy that wakes on such a CPU takes it at once (SCHED_IDLE yields to every
+// other class). A spinner that cannot get SCHED_IDLE does not spin; `running()` counts those
+// that do. Measured on the 2-cpu VM (server/README.md, issue 17 session 9) it made the bench's
+// figures worse (presumably the host preempts virtual CPUs that never idle), so it is off.
+class KeepAwake {
+ public:
+  explicit KeepAwake(bool on);
+  ~KeepAwake();
+  KeepAwake(const KeepAwake&) = delete;
+  KeepAwake& operator=(const KeepAwake&) = delete;
+  int running() const { return running_.load(); }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::atomic<int> running_{0}, decided_{0};
+  std::vector<std::thread> threads_;
+};
+
 // Where one reply `latency_ns` after its intended send was late (above), given the server's
 // receipt -> reply time `server_us` and the deadline it granted, `deadline_ms`.
 enum class Lateness { kInTime, kServer, kOutside };
@@ -83,6 +124,9 @@ Lateness AttributeLate(int64_t latency_ns, int64_t usable_ns, uint64_t server_us
 // A reply late outside the server that would have been in time had the generator sent it on
 // schedule: its latency minus the request's send lag is within `usable_ns`.
 bool LateBySendLag(int64_t latency_ns, int64_t send_lag_ns, int64_t usable_ns);
+// ... in time had the generator sent it on schedule and read it as the kernel queued it.
+bool LateByOwnLag(int64_t latency_ns, int64_t send_lag_ns, int64_t receive_lag_ns,
+                  int64_t usable_ns);
 
 // What "served" means for a capacity figure.
 struct CapacityCriteria {

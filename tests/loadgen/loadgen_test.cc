@@ -5,6 +5,8 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -26,36 +28,76 @@ namespace {
 class LoadgenTest : public testing::LogCheckedTest {};
 
 TEST_F(LoadgenTest, AccountsForEveryRequestOnASmallFleet) {
+  for (const bool keep_awake : {false, true}) {
+    SCOPED_TRACE(keep_awake ? "CPUs kept awake" : "plain");
+    proto::ServeConfig cfg;
+    cfg.set_bind_address("127.0.0.1");
+    cfg.set_tcp_port(0);
+    cfg.set_udp_port(0);
+    cfg.set_metrics_port(-1);
+    cfg.set_credential("lg");
+    cfg.mutable_scheduler()->set_deadline_ms(500);  // a loaded CI machine must not matter here
+    server::Server srv(cfg, models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
+    srv.Start();
+    LoadgenConfig c;
+    c.tcp_port = srv.tcp_port();
+    c.credential = "lg";
+    c.robots = 6;
+    c.seconds = 0.6;
+    c.warmup_seconds = 0.1;
+    c.usable_ms = 1000;
+    c.keep_awake = keep_awake;
+    const LoadgenResult r = RunLoad(c);
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    // 6 robots x 50 Hz x 0.6 s, give or take the phase of each robot
+    EXPECT_NEAR(static_cast<double>(r.sent), 180.0, 12.0);
+    EXPECT_EQ(r.ok + r.degraded + r.shed + r.deadline_exceeded + r.invalid + r.other + r.lost, r.sent);
+    EXPECT_EQ(r.rtt.count(), r.sent);
+    EXPECT_EQ(r.invalid, 0u);
+    EXPECT_GT(r.ok + r.degraded, 0u);  // under the thread sanitizer most replies degrade
+    EXPECT_GT(r.mean_steps, 0.0);
+    // Every answered request's reply carried the kernel's receive stamp.
+    EXPECT_EQ(r.receive_lag.count(), r.sent - r.lost);
+    EXPECT_GT(srv.metrics().requests.load(), r.sent);  // warm-up requests were served too
+    // With keep_awake, one spinner per CPU this thread may use ran (at SCHED_IDLE).
+    cpu_set_t allowed;
+    CPU_ZERO(&allowed);
+    ASSERT_EQ(::pthread_getaffinity_np(::pthread_self(), sizeof allowed, &allowed), 0);
+    EXPECT_EQ(r.keep_awake_cpus, keep_awake ? CPU_COUNT(&allowed) : 0);
+    // Goodbyes close the sessions
+    for (int i = 0; i < 200 && srv.sessions() > 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    EXPECT_EQ(srv.sessions(), 0u);
+    srv.Shutdown();
+  }
+}
+
+// Heartbeats go one robot at a time, each after one of its sends, once a second: a run twice
+// as long as the server's session timeout (only control frames keep a session; datagrams do
+// not) keeps every session, so no reply is lost.
+TEST_F(LoadgenTest, SessionsLiveThroughARunLongerThanTheSessionTimeout) {
   proto::ServeConfig cfg;
   cfg.set_bind_address("127.0.0.1");
   cfg.set_tcp_port(0);
   cfg.set_udp_port(0);
   cfg.set_metrics_port(-1);
   cfg.set_credential("lg");
-  cfg.mutable_scheduler()->set_deadline_ms(500);  // a loaded CI machine must not matter here
+  cfg.set_session_timeout_ms(1500);
+  cfg.mutable_scheduler()->set_deadline_ms(500);
   server::Server srv(cfg, models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
   srv.Start();
   LoadgenConfig c;
   c.tcp_port = srv.tcp_port();
   c.credential = "lg";
-  c.robots = 6;
-  c.seconds = 0.6;
+  c.robots = 3;
+  c.seconds = 3;
   c.warmup_seconds = 0.1;
   c.usable_ms = 1000;
   const LoadgenResult r = RunLoad(c);
   ASSERT_TRUE(r.error.empty()) << r.error;
-  // 6 robots x 50 Hz x 0.6 s, give or take the phase of each robot
-  EXPECT_NEAR(static_cast<double>(r.sent), 180.0, 12.0);
-  EXPECT_EQ(r.ok + r.degraded + r.shed + r.deadline_exceeded + r.invalid + r.other + r.lost, r.sent);
-  EXPECT_EQ(r.rtt.count(), r.sent);
-  EXPECT_EQ(r.invalid, 0u);
-  EXPECT_GT(r.ok + r.degraded, 0u);  // under the thread sanitizer most replies degrade
-  EXPECT_GT(r.mean_steps, 0.0);
-  EXPECT_GT(srv.metrics().requests.load(), r.sent);  // warm-up requests were served too
-  // Goodbyes close the sessions
-  for (int i = 0; i < 200 && srv.sessions() > 0; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  EXPECT_EQ(srv.sessions(), 0u);
+  EXPECT_NEAR(static_cast<double>(r.sent), 450.0, 9.0);
+  EXPECT_EQ(r.lost, 0u);
+  EXPECT_EQ(r.ok + r.degraded, r.sent);
   srv.Shutdown();
 }
 
@@ -90,6 +132,11 @@ TEST(LoadgenLateness, ALateReplyIsTheServersOnlyWhenItsOwnTimeExceededItsDeadlin
   EXPECT_TRUE(LateBySendLag(12'000'000, 2'500'000, usable));
   EXPECT_FALSE(LateBySendLag(12'000'000, 1'500'000, usable));
   EXPECT_FALSE(LateBySendLag(9'000'000, 5'000'000, usable));  // not late at all
+  // ... by no more than its send lag and the time it waited for the receiver together.
+  EXPECT_TRUE(LateByOwnLag(12'000'000, 1'500'000, 600'000, usable));
+  EXPECT_FALSE(LateByOwnLag(12'000'000, 1'500'000, 400'000, usable));
+  EXPECT_TRUE(LateByOwnLag(12'000'000, 2'500'000, -1, usable));  // receive stamp unknown: send lag
+  EXPECT_FALSE(LateByOwnLag(9'000'000, 0, 0, usable));
 }
 
 // A point of 1,000 replies at 1 ms with 5 late ones: the strict criterion fails it (0.5 % misses
@@ -239,6 +286,11 @@ TEST(LoadgenLateness, TheReceiverAttributesLateRepliesFromTheServersOwnTime) {
   // Replies arrive >= 15 ms after their send: whatever the send lag, the round trip less the
   // send lag and 1 ms of server time leaves the 14 ms spent "outside" here.
   EXPECT_GE(r.late_transit_max_us, 13000.0);
+  // Each late reply's own lags: explained by one of them alone means by both together.
+  EXPECT_EQ(r.receive_lag.count(), r.ok);
+  EXPECT_LE(r.late_outside_receive_lag, r.late_outside_own_lag);
+  EXPECT_LE(r.late_outside_send_lag, r.late_outside_own_lag);
+  EXPECT_LE(r.late_outside_own_lag, r.late_outside);
 }
 
 }  // namespace
