@@ -55,6 +55,8 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
     throw ConfigError("--flat_fraction must be in [0, 1]");
   if (config.max_slope() < 0 || config.max_slope() > 30)
     throw ConfigError("--max_slope must be in [0, 30] degrees");
+  if (config.min_slope() < 0 || config.min_slope() > config.max_slope())
+    throw ConfigError("--min_slope must be in [0, --max_slope]");
   if (config.downhill_fraction() < 0 || config.downhill_fraction() > 1)
     throw ConfigError("--downhill_fraction must be in [0, 1]");
   proto::ExpertConfig expert_config = DefaultExpertConfig();
@@ -106,7 +108,7 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
   std::ostringstream desc;
   desc << "morphd collect: expert " << config.robots() << " x " << config.gaits() << ", "
        << config.samples() << " samples/robot, episodes " << config.episode_s()
-       << " s, flat fraction " << config.flat_fraction() << ", slopes 0-" << config.max_slope()
+       << " s, flat fraction " << config.flat_fraction() << ", slopes " << config.min_slope() << "-" << config.max_slope()
        << " deg (" << config.downhill_fraction() << " of them down), randomize " << (config.randomize() ? "on" : "off")
        << (expert_config.description_gains() ? ", description gains" : "")
        << (config.action_noise() > 0 ? fmt::format(", action noise {} rad", config.action_noise()) : "")
@@ -192,7 +194,10 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
         spec.world.robot = cell->description;
         spec.world.seed = seed;
         spec.world.randomize = config.randomize();
-        spec.world.slope_deg = U(rng) < config.flat_fraction() ? 0.0 : U(rng) * config.max_slope();
+        spec.world.slope_deg =
+            U(rng) < config.flat_fraction()
+                ? 0.0
+                : config.min_slope() + U(rng) * (config.max_slope() - config.min_slope());
         if (spec.world.slope_deg > 0 && U(rng) < config.downhill_fraction())
           spec.world.slope_deg = -spec.world.slope_deg;
         spec.duration_s = config.episode_s();

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 
 #include "proto/dataset_file.h"
@@ -133,6 +134,33 @@ TEST_F(CollectorTest, DownhillFractionFlipsTheSlopeOfSlopedEpisodes) {
         throw;
       },
       ConfigError);
+}
+
+// --min_slope raises the lower end of the sloped episodes' range, up and down alike.
+TEST_F(CollectorTest, MinSlopeKeepsSlopedEpisodesInsideTheRange) {
+  proto::CollectConfig c = Tiny(60);
+  c.set_gaits("trot");
+  c.set_flat_fraction(0);
+  c.set_min_slope(12);
+  c.set_downhill_fraction(0.5);
+  Collect(c);
+  bool up = false, down = false;
+  for (const auto& x : dataset::Reader(path_).ReadAll()) {
+    EXPECT_GE(std::abs(x.slope_deg), 12.f);
+    EXPECT_LE(std::abs(x.slope_deg), 16.f);
+    (x.slope_deg > 0 ? up : down) = true;
+  }
+  EXPECT_TRUE(up || down);
+  std::filesystem::remove(path_);
+  c.set_min_slope(17);
+  EXPECT_THROW(
+      try { Collect(c); } catch (const ConfigError& e) {
+        EXPECT_THAT(e.what(), ::testing::HasSubstr("--min_slope"));
+        throw;
+      },
+      ConfigError);
+  c.set_min_slope(-1);
+  EXPECT_THROW(Collect(c), ConfigError);
 }
 
 TEST_F(CollectorTest, RefusesUnknownRobotsAndGaits) {
