@@ -59,6 +59,15 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
     throw ConfigError("--min_slope must be in [0, --max_slope]");
   if (config.downhill_fraction() < 0 || config.downhill_fraction() > 1)
     throw ConfigError("--downhill_fraction must be in [0, 1]");
+  std::vector<int> axes;  // indices into the command's velocity (vx, vy, wz)
+  for (const auto& a : Split(config.axes())) {
+    const int i = a == "vx" ? 0 : a == "vy" ? 1 : a == "wz" ? 2 : -1;
+    if (i < 0) throw ConfigError("--axes: unknown axis '" + a + "' (vx, vy, wz)");
+    if (std::find(axes.begin(), axes.end(), i) != axes.end())
+      throw ConfigError("--axes: '" + a + "' named twice");
+    axes.push_back(i);
+  }
+  if (axes.empty()) throw ConfigError("--axes is empty");
   proto::ExpertConfig expert_config = DefaultExpertConfig();
   // A file is merged over the built-in config (its overrides apply after the built-in ones).
   if (!config.expert_config().empty()) LoadTextProtoFile(config.expert_config(), &expert_config);
@@ -109,7 +118,8 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
   desc << "morphd collect: expert " << config.robots() << " x " << config.gaits() << ", "
        << config.samples() << " samples/robot, episodes " << config.episode_s()
        << " s, flat fraction " << config.flat_fraction() << ", slopes " << config.min_slope() << "-" << config.max_slope()
-       << " deg (" << config.downhill_fraction() << " of them down), randomize " << (config.randomize() ? "on" : "off")
+       << " deg (" << config.downhill_fraction() << " of them down), axes " << config.axes()
+       << ", randomize " << (config.randomize() ? "on" : "off")
        << (expert_config.description_gains() ? ", description gains" : "")
        << (config.action_noise() > 0 ? fmt::format(", action noise {} rad", config.action_noise()) : "")
        << (config.hold_probability() > 0 ? fmt::format(", holds {}", config.hold_probability()) : "")
@@ -205,7 +215,8 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
         eval::CommandSegment seg;
         seg.command.gait = cell->gait;
         seg.command.theta = GaitTheta(cell->gait);
-        const int axis = static_cast<int>(U(rng) * 3) % 3;
+        const int n_axes = static_cast<int>(axes.size());
+        const int axis = axes[static_cast<int>(U(rng) * n_axes) % n_axes];
         const double v = axis == 0 ? config.vx_min() + U(rng) * (config.vx_max() - config.vx_min())
                          : axis == 1 ? (2 * U(rng) - 1) * config.vy_max()
                                      : (2 * U(rng) - 1) * config.wz_max();

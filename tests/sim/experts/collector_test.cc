@@ -163,6 +163,32 @@ TEST_F(CollectorTest, MinSlopeKeepsSlopedEpisodesInsideTheRange) {
   EXPECT_THROW(Collect(c), ConfigError);
 }
 
+// --axes limits the commanded axis: "wz" alone collects turning episodes only.
+TEST_F(CollectorTest, AxesLimitTheCommandedAxis) {
+  proto::CollectConfig c = Tiny(100);
+  c.set_axes("wz");
+  Collect(c);
+  const auto samples = dataset::Reader(path_).ReadAll();
+  ASSERT_EQ(samples.size(), 100u);
+  for (const auto& x : samples) {
+    EXPECT_EQ(x.input.command[0], 0.f);
+    EXPECT_EQ(x.input.command[1], 0.f);
+    EXPECT_NE(x.input.command[2], 0.f);
+    EXPECT_LE(std::abs(x.input.command[2]), 0.6f);
+  }
+  std::filesystem::remove(path_);
+  for (const char* bad : {"wz,yaw", "vx,vx", ""}) {
+    c.set_axes(bad);
+    EXPECT_THROW(
+        try { Collect(c); } catch (const ConfigError& e) {
+          EXPECT_THAT(e.what(), ::testing::HasSubstr("--axes"));
+          throw;
+        },
+        ConfigError)
+        << bad;
+  }
+}
+
 TEST_F(CollectorTest, RefusesUnknownRobotsAndGaits) {
   proto::CollectConfig c = Tiny(10);
   c.set_robots("go1,spot");
