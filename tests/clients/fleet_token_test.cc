@@ -103,7 +103,8 @@ TEST_F(FleetTokenSessionTest, TheNextReplicaAnswersTheSessionFromItsTokenBeforeA
   // Answered within the same session, by the replica that refuses this robot's Hellos.
   EXPECT_EQ(s.session_id(), id_before);
   EXPECT_EQ(s.counters().sessions, 1u);
-  for (int i = 0; i < 10; ++i) EXPECT_LT(TimeToAnswer(s, 0.5), 0.5);
+  for (int i = 0; i < 10; ++i)
+    EXPECT_LT(TimeToAnswer(s, 0.5 * testing::TimeScale()), 0.5 * testing::TimeScale());
   EXPECT_GE(servers_[1]->metrics().replies(proto::ACTION_OK), 11u);
   EXPECT_GE(s.counters().refusals, 1u);
   s.Stop();
