@@ -15,6 +15,7 @@
 #include <atomic>
 #include <chrono>
 #include <deque>
+#include <string>
 #include <thread>
 
 #include "proto/wire.h"
@@ -25,27 +26,39 @@
 namespace morphd::loadgen {
 namespace {
 
-class LoadgenTest : public testing::LogCheckedTest {};
-
-TEST_F(LoadgenTest, AccountsForEveryRequestOnASmallFleet) {
-  for (const bool keep_awake : {false, true}) {
-    SCOPED_TRACE(keep_awake ? "CPUs kept awake" : "plain");
+class LoadgenTest : public testing::LogCheckedTest {
+ protected:
+  // A server on 127.0.0.1 (any ports, no metrics) that takes `credential`; with a generous
+  // deadline, so that a loaded CI machine does not matter to a protocol test.
+  static proto::ServeConfig LocalServer(const std::string& credential) {
     proto::ServeConfig cfg;
     cfg.set_bind_address("127.0.0.1");
     cfg.set_tcp_port(0);
     cfg.set_udp_port(0);
     cfg.set_metrics_port(-1);
-    cfg.set_credential("lg");
-    cfg.mutable_scheduler()->set_deadline_ms(500);  // a loaded CI machine must not matter here
-    server::Server srv(cfg, models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
-    srv.Start();
+    cfg.set_credential(credential);
+    cfg.mutable_scheduler()->set_deadline_ms(500);
+    return cfg;
+  }
+  // `robots` virtual robots for `seconds` against `srv`, 0.1 s of warm-up, 1 s usable per reply.
+  static LoadgenConfig LoadOn(const server::Server& srv, int robots, double seconds) {
     LoadgenConfig c;
     c.tcp_port = srv.tcp_port();
     c.credential = "lg";
-    c.robots = 6;
-    c.seconds = 0.6;
+    c.robots = robots;
+    c.seconds = seconds;
     c.warmup_seconds = 0.1;
     c.usable_ms = 1000;
+    return c;
+  }
+};
+
+TEST_F(LoadgenTest, AccountsForEveryRequestOnASmallFleet) {
+  for (const bool keep_awake : {false, true}) {
+    SCOPED_TRACE(keep_awake ? "CPUs kept awake" : "plain");
+    server::Server srv(LocalServer("lg"), models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
+    srv.Start();
+    LoadgenConfig c = LoadOn(srv, 6, 0.6);
     c.keep_awake = keep_awake;
     const LoadgenResult r = RunLoad(c);
     ASSERT_TRUE(r.error.empty()) << r.error;
@@ -76,24 +89,11 @@ TEST_F(LoadgenTest, AccountsForEveryRequestOnASmallFleet) {
 // as long as the server's session timeout (only control frames keep a session; datagrams do
 // not) keeps every session, so no reply is lost.
 TEST_F(LoadgenTest, SessionsLiveThroughARunLongerThanTheSessionTimeout) {
-  proto::ServeConfig cfg;
-  cfg.set_bind_address("127.0.0.1");
-  cfg.set_tcp_port(0);
-  cfg.set_udp_port(0);
-  cfg.set_metrics_port(-1);
-  cfg.set_credential("lg");
+  proto::ServeConfig cfg = LocalServer("lg");
   cfg.set_session_timeout_ms(1500);
-  cfg.mutable_scheduler()->set_deadline_ms(500);
   server::Server srv(cfg, models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
   srv.Start();
-  LoadgenConfig c;
-  c.tcp_port = srv.tcp_port();
-  c.credential = "lg";
-  c.robots = 3;
-  c.seconds = 3;
-  c.warmup_seconds = 0.1;
-  c.usable_ms = 1000;
-  const LoadgenResult r = RunLoad(c);
+  const LoadgenResult r = RunLoad(LoadOn(srv, 3, 3));
   ASSERT_TRUE(r.error.empty()) << r.error;
   EXPECT_NEAR(static_cast<double>(r.sent), 450.0, 9.0);
   EXPECT_EQ(r.lost, 0u);
@@ -102,15 +102,9 @@ TEST_F(LoadgenTest, SessionsLiveThroughARunLongerThanTheSessionTimeout) {
 }
 
 TEST_F(LoadgenTest, ARefusedSessionIsAnErrorNotAFigure) {
-  proto::ServeConfig cfg;
-  cfg.set_bind_address("127.0.0.1");
-  cfg.set_tcp_port(0);
-  cfg.set_udp_port(0);
-  cfg.set_metrics_port(-1);
-  cfg.set_credential("right");
-  server::Server srv(cfg, models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
+  server::Server srv(LocalServer("right"), models::Policy::CreateRandom(proto::ModelArchitecture(), 3));
   srv.Start();
-  LoadgenConfig c;
+  LoadgenConfig c;  // the generator's own defaults otherwise
   c.tcp_port = srv.tcp_port();
   c.credential = "wrong";
   c.robots = 2;
