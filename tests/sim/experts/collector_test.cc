@@ -39,6 +39,15 @@ class CollectorTest : public testing::LogCheckedTest {
     c.set_chunk_samples(64);
     return c;
   }
+  // Collect(c) refuses `c` with a ConfigError whose message names `what`.
+  static void ExpectRefused(const proto::CollectConfig& c, const std::string& what) {
+    try {
+      Collect(c);
+      ADD_FAILURE() << "collect accepted the config; expected a ConfigError naming " << what;
+    } catch (const ConfigError& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr(what));
+    }
+  }
   std::string path_;
 };
 
@@ -128,12 +137,7 @@ TEST_F(CollectorTest, DownhillFractionFlipsTheSlopeOfSlopedEpisodes) {
   Collect(c);
   for (const auto& x : dataset::Reader(path_).ReadAll()) EXPECT_GT(x.slope_deg, 0.f);
   c.set_downhill_fraction(1.5);
-  EXPECT_THROW(
-      try { Collect(c); } catch (const ConfigError& e) {
-        EXPECT_THAT(e.what(), ::testing::HasSubstr("--downhill_fraction"));
-        throw;
-      },
-      ConfigError);
+  ExpectRefused(c, "--downhill_fraction");
 }
 
 // --min_slope raises the lower end of the sloped episodes' range, up and down alike.
@@ -153,12 +157,7 @@ TEST_F(CollectorTest, MinSlopeKeepsSlopedEpisodesInsideTheRange) {
   EXPECT_TRUE(up || down);
   std::filesystem::remove(path_);
   c.set_min_slope(17);
-  EXPECT_THROW(
-      try { Collect(c); } catch (const ConfigError& e) {
-        EXPECT_THAT(e.what(), ::testing::HasSubstr("--min_slope"));
-        throw;
-      },
-      ConfigError);
+  ExpectRefused(c, "--min_slope");
   c.set_min_slope(-1);
   EXPECT_THROW(Collect(c), ConfigError);
 }
@@ -179,25 +178,15 @@ TEST_F(CollectorTest, AxesLimitTheCommandedAxis) {
   std::filesystem::remove(path_);
   for (const char* bad : {"wz,yaw", "vx,vx", ""}) {
     c.set_axes(bad);
-    EXPECT_THROW(
-        try { Collect(c); } catch (const ConfigError& e) {
-          EXPECT_THAT(e.what(), ::testing::HasSubstr("--axes"));
-          throw;
-        },
-        ConfigError)
-        << bad;
+    SCOPED_TRACE(bad);
+    ExpectRefused(c, "--axes");
   }
 }
 
 TEST_F(CollectorTest, RefusesUnknownRobotsAndGaits) {
   proto::CollectConfig c = Tiny(10);
   c.set_robots("go1,spot");
-  EXPECT_THROW(
-      try { Collect(c); } catch (const ConfigError& e) {
-        EXPECT_THAT(e.what(), ::testing::HasSubstr("unknown robot 'spot'"));
-        throw;
-      },
-      ConfigError);
+  ExpectRefused(c, "unknown robot 'spot'");
   c.set_robots("go1");
   c.set_gaits("trot,gallop");
   EXPECT_THROW(Collect(c), ConfigError);
