@@ -12,6 +12,7 @@
 #include "proto/gait.h"
 #include "tests/models/test_inputs.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::models {
 namespace {
@@ -25,8 +26,8 @@ int Train(const std::vector<std::string>& args) {
 }
 
 TEST_F(CliTest, TrainsFromDatasetFile) {
-  const std::string data = ::testing::TempDir() + "/morphd_cli.dataset";
-  const std::string model = ::testing::TempDir() + "/morphd_cli.model";
+  const std::string data = morphd::testing::TempPath("morphd_cli.dataset");
+  const std::string model = morphd::testing::TempPath("morphd_cli.model");
   std::filesystem::remove(data);
   {
     dataset::Writer w(data, dataset::Writer::Mode::kTruncate, "cli test", 64);
@@ -55,7 +56,7 @@ TEST_F(CliTest, TrainsFromDatasetFile) {
   EXPECT_FALSE(Policy::LoadFile(model)->is_diffusion());
   // --init: a fine-tuning run from the first model, named in the new one's provenance; a model
   // of another architecture is refused by name (exit 1, nothing written).
-  const std::string tuned = ::testing::TempDir() + "/morphd_cli_tuned.model";
+  const std::string tuned = morphd::testing::TempPath("morphd_cli_tuned.model");
   std::filesystem::remove(tuned);
   const std::vector<std::string> small = {"--data", data, "--train.steps", "4", "--train.batch",
                                           "32", "--arch.mlp_width", "32", "--arch.mlp_layers", "3"};
@@ -99,8 +100,8 @@ void WriteTaggedDataset(const std::string& path) {
 }
 
 TEST_F(CliTest, ExcludeLeavesOutRobotGaitCells) {
-  const std::string data = ::testing::TempDir() + "/morphd_cli_exclude.dataset";
-  const std::string model = ::testing::TempDir() + "/morphd_cli_exclude.model";
+  const std::string data = morphd::testing::TempPath("morphd_cli_exclude.dataset");
+  const std::string model = morphd::testing::TempPath("morphd_cli_exclude.model");
   WriteTaggedDataset(data);
   const std::vector<std::string> small = {"--out", model, "--train.steps", "2", "--train.batch",
                                           "16", "--arch.mlp_width", "16", "--arch.mlp_layers", "2"};

@@ -11,6 +11,7 @@
 #include "models/trainer.h"
 #include "tests/models/test_inputs.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::models {
 namespace {
@@ -33,7 +34,7 @@ proto::ModelFile Trained() {
 }
 
 std::string Write(const std::string& name, const std::string& bytes) {
-  const std::string path = ::testing::TempDir() + "/" + name;
+  const std::string path = morphd::testing::TempPath(name);
   std::ofstream(path, std::ios::binary) << bytes;
   return path;
 }
@@ -52,7 +53,7 @@ void ExpectRefused(const std::string& bytes, const std::string& message) {
 
 TEST_F(ModelFileTest, RoundTripIsBitExact) {
   const proto::ModelFile f = Trained();
-  const std::string path = ::testing::TempDir() + "/morphd_rt.model";
+  const std::string path = morphd::testing::TempPath("morphd_rt.model");
   SaveModelFile(path, f);
   const std::string bytes = ReadWholeFile(path);
   const proto::ModelFile g = LoadModelFile(path);
@@ -151,7 +152,7 @@ TEST_F(ModelFileTest, RefusesMismatchedContent) {
   // Writing an invalid model is refused too.
   proto::ModelFile f = good;
   f.mutable_tensors(0)->clear_data();
-  EXPECT_THROW(SaveModelFile(::testing::TempDir() + "/x.model", f), ModelFileError);
+  EXPECT_THROW(SaveModelFile(morphd::testing::TempPath("x.model"), f), ModelFileError);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include "models/policy.h"
 #include "tests/models/test_inputs.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::models {
 namespace {
@@ -65,7 +66,7 @@ TEST_F(TrainerTest, RepeatableAndResumesBitExactly) {
   b.Run();
   EXPECT_EQ(a.params(), b.params());
   // 4 steps, checkpoint, a fresh trainer resumes and runs 4 more.
-  const std::string path = ::testing::TempDir() + "/morphd_resume.ckpt";
+  const std::string path = morphd::testing::TempPath("morphd_resume.ckpt");
   Trainer c(Tiny(true), {}, Quick(8), data);
   c.Run(4);
   EXPECT_EQ(c.step(), 4);
@@ -106,7 +107,7 @@ TEST_F(TrainerTest, WarmStartTakesTheModelsWeightsAndNormalisationAndResumesWith
   EXPECT_EQ(b.step(), 0);
   // On other data the model's normalisation is kept (not refitted), through a checkpoint too.
   const TrainData other = SyntheticData(600, 2, false);
-  const std::string path = ::testing::TempDir() + "/morphd_warm.ckpt";
+  const std::string path = morphd::testing::TempPath("morphd_warm.ckpt");
   Trainer c(Tiny(true), {}, Quick(8), other);
   c.WarmStart(f);
   c.Run(4);

@@ -8,6 +8,7 @@
 #include "proto/cli.pb.h"
 #include "proto/server.pb.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::cli {
 namespace {
@@ -39,7 +40,7 @@ TEST_F(CliTest, BadArgumentsAreUsageErrors) {
 }
 
 TEST_F(CliTest, ConfigFileFirstThenFlagsOverItAndLocalFlagsBeforeConfigFields) {
-  const std::string path = ::testing::TempDir() + "/cli_test_serve.txtpb";
+  const std::string path = morphd::testing::TempPath("cli_test_serve.txtpb");
   std::ofstream(path) << "tcp_port: 7900\nscheduler { max_batch: 8 }\n";
   proto::ServeConfig config;
   proto::ServeFlags flags;

@@ -9,6 +9,7 @@
 #include "proto/config.pb.h"
 #include "proto/robot.pb.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd {
 namespace {
@@ -62,7 +63,7 @@ TEST_F(TextProtoTest, MissingFileIsNamed) {
 }
 
 TEST_F(TextProtoTest, LoadsFileThenFlagsOverride) {
-  const std::string path = ::testing::TempDir() + "/robot_flags.txtpb";
+  const std::string path = morphd::testing::TempPath("robot_flags.txtpb");
   {
     std::ofstream(path) << "name: \"stoch5\"\nprofile { base_mass: 38.07 thigh_length: 0.35 }\n";
   }

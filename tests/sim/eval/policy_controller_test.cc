@@ -11,6 +11,7 @@
 #include "sim/eval/runner.h"
 #include "sim/world/world.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::eval {
 namespace {
@@ -33,7 +34,7 @@ std::string TinyModelFile(bool diffusion) {
   models::Trainer t(a, {}, c, models::SyntheticData(300, 1, false));
   t.Run();
   const std::string path =
-      ::testing::TempDir() + (diffusion ? "/eval_tiny_ddpm.model" : "/eval_tiny_bc.model");
+      morphd::testing::TempPath(diffusion ? "eval_tiny_ddpm.model" : "eval_tiny_bc.model");
   models::SaveModelFile(path, t.Export());
   return path;
 }
@@ -100,7 +101,7 @@ TEST_F(PolicyControllerTest, RefusesBadOptionsWithClearErrors) {
   PolicyControllerOptions o;
   EXPECT_THAT([&] { LoadPolicyForEval(o); },
               ::testing::ThrowsMessage<ConfigError>(HasSubstr("needs --model")));
-  o.model_path = ::testing::TempDir() + "/no_such.model";
+  o.model_path = morphd::testing::TempPath("no_such.model");
   EXPECT_THAT([&] { LoadPolicyForEval(o); },
               ::testing::ThrowsMessage<ConfigError>(HasSubstr("no_such.model")));
   o.model_path = TinyModelFile(true);
