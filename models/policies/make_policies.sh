@@ -7,6 +7,9 @@
 # 16,000 steps, as shipped). v6, v7 and v8 differ only in STEPS (16,000, 32,000, 48,000): the
 # learning rate and EMA do not depend on the total, so a run resumed from a shorter one's
 # checkpoint is bit-exact with one run; `STEPS=16000` makes v6 again, `STEPS=32000` v7.
+# The data is collected by the expert as it was then (models/policies/expert_v6.txtpb, merged
+# over the built-in one: Go1 and Stoch 4 uphill bound at soft joints, before 2026-12-18's
+# gain-equivalent targets; without it the shipped expert collects different bound samples).
 # (This file was make_v6.sh, then make_v7.sh.)
 # Usage: models/policies/make_policies.sh [WORK_DIR]   (default: build/policies; ~0.6 GB of data)
 # Every step is resumable: the dataset is appended to (collect skips what is there) and each
@@ -25,9 +28,11 @@ cd "$WORK"
 # is the label); 0.3 of the sloped episodes descend, for the gaits whose expert walks down 15
 # degrees (trot, pace: sim/experts/results/expert_downhill_2seeds.json). 200k samples per robot.
 "$MORPHD" collect --out v6.mdds --workers 2 --gaits trot,pace --samples 100000 \
-  --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0.3 --seed 41
+  --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0.3 --seed 41 \
+  --expert_config "$ROOT/models/policies/expert_v6.txtpb"
 "$MORPHD" collect --out v6.mdds --workers 2 --gaits pronk,bound --samples 100000 \
-  --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0 --seed 42
+  --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0 --seed 42 \
+  --expert_config "$ROOT/models/policies/expert_v6.txtpb"
 
 train() {  # NAME STEPS [flags]
   local name=$1 steps=$2

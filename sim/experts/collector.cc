@@ -109,7 +109,7 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
         scaled += fmt::format("{}{} {} {} (kp x{:.2f})", scaled.empty() ? "" : ", ", c.robot,
                               GaitName(c.gait), slope > 0 ? "slope" : "flat", s);
     }
-  if (!scaled.empty())
+  if (!scaled.empty() && !expert_config.gain_equivalent_targets())
     log->warn("the expert scales the PD gains in {}: those samples' targets assume the scaled "
               "gains, which a policy run at the description's gains does not get "
               "(--description_gains avoids it)", scaled);
@@ -121,6 +121,7 @@ CollectStats Collect(const proto::CollectConfig& config, const ProgressFn& progr
        << " deg (" << config.downhill_fraction() << " of them down), axes " << config.axes()
        << ", randomize " << (config.randomize() ? "on" : "off")
        << (expert_config.description_gains() ? ", description gains" : "")
+       << (expert_config.gain_equivalent_targets() ? ", gain-equivalent targets" : "")
        << (config.action_noise() > 0 ? fmt::format(", action noise {} rad", config.action_noise()) : "")
        << (config.hold_probability() > 0 ? fmt::format(", holds {}", config.hold_probability()) : "")
        << (config.learner_model().empty() ? ""

@@ -16,6 +16,10 @@ constexpr double kGravity = 9.81;
 // The shipped tuning. Lengths are fractions of the leg length L (Go1 0.426 m, Stoch 4 0.644 m,
 // Stoch 5 0.70 m). Starting points from ../shared/REFERENCE.md.
 constexpr const char* kDefaultConfig = R"pb(
+  # The two cells tuned at softer joints (kp_scale < 1: Go1 and Stoch 4 uphill bound) run at the
+  # description's gains with each tick's targets converted to give the softer gains' torque
+  # (proto/expert.proto): their samples' labels are then what a policy must output.
+  gain_equivalent_targets: true
   defaults {
     frequency: 3.0 swing_height: 0.16 push: 0.0 push_start: 0.5 kp_scale: 1.0
     pitch_rate_gain: 0.0 roll_rate_gain: 0.0 height: 1.0 slope_shift: 1.0 lead: 0.02
@@ -93,10 +97,16 @@ constexpr const char* kDefaultConfig = R"pb(
     push: 0.1335 push_start: 0.6772 swing_pitch_compensation: 0.4544 kp_scale: 0.63
     slope_shift: 2.104 foothold_gain: 0.04 touchdown_depth: 0.04305 height: 0.75 frequency: 4.991
     swing_height: 0.1494 velocity_integral_gain: 6 pitch_offset: 0.073 } }
+  # Stoch 4 searched again with gain-equivalent targets (below; at them the search above walked
+  # up at 0.28 m/s): 4 seeds x 16 s from 5000, then 6 x 16 s from 6100 for the gait match; held
+  # out 10 x 20 s: 7000 9/10 (vx 0.485, match 0.897; one low-friction slide), 9000 10/10 (vx 0.500,
+  # match 0.913). Before (scaled gains, kp x0.4294): push 0.0865 push_start 0.4422
+  # swing_pitch_compensation 1.0436 slope_shift 1.8 height 0.8322 foothold_gain 0.0591 lead 0.0283
+  # swing_height 0.0848 frequency 5.5508 touchdown_depth 0.0348.
   overrides { robot: "stoch4" gait: "bound" terrain: "slope" params {
-    push: 0.0865 push_start: 0.4422 swing_pitch_compensation: 1.0436 kp_scale: 0.4294
-    slope_shift: 1.8 height: 0.8322 foothold_gain: 0.0591 lead: 0.0283 swing_height: 0.0848
-    frequency: 5.5508 touchdown_depth: 0.0348 } }
+    push: 0.0669 push_start: 0.2791 swing_pitch_compensation: 0.9142 kp_scale: 0.5070
+    slope_shift: 2.3605 height: 0.9016 foothold_gain: 0.0307 lead: 0.0249 swing_height: 0.0943
+    frequency: 6.2520 touchdown_depth: 0.0303 velocity_integral_gain: 2.8256 } }
   # Stoch 5 searched again at its description's gains (held out 10 x 20 s from 7000: vx 0.503,
   # match 0.929; 4 seeds of friction 0.40-0.41 up at vx 0.51); Go1 and Stoch 4 did not get there
   # at theirs (best Go1 match 0.77, Stoch 4 7/8 survive, match 0.63), so they keep theirs softer.
@@ -161,7 +171,8 @@ double ExpertController::Frequency(Gait gait) const {
 }
 
 bool ExpertController::PdGains(JointArray* kp, JointArray* kd) const {
-  const double s = params_.kp_scale();
+  // Gain-equivalent targets: the joints keep the description's gains; Act converts the targets.
+  const double s = config_.gain_equivalent_targets() ? 1.0 : params_.kp_scale();
   for (int j = 0; j < kNumJoints; ++j) {
     (*kp)[j] = kp_[j] * s;
     (*kd)[j] = kd_[j] * std::sqrt(s);
@@ -408,6 +419,15 @@ obs::Action ExpertController::Act(const sim::SensorReading& r, const obs::Policy
     for (int k = 0; k < 3; ++k) {
       const int j = 3 * leg + k;
       q_target[j] = std::clamp(q[k], lower_[j], upper_[j]);
+    }
+  }
+  const double s = params_.kp_scale();
+  if (config_.gain_equivalent_targets() && s != 1.0) {
+    // The same PD torque at this tick's state from the description's gains (proto/expert.proto).
+    const double damping = 1.0 - std::sqrt(s);
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double q = r.q[j] + s * (q_target[j] - r.q[j]) + damping * kd_[j] / kp_[j] * r.qd[j];
+      q_target[j] = std::clamp(q, lower_[j], upper_[j]);
     }
   }
   if (std::getenv("MORPHD_EXPERT_TRACE")) Trace(r, f);

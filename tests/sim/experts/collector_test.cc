@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
 #include "proto/dataset_file.h"
 #include "proto/gait.h"
@@ -108,18 +109,29 @@ TEST_F(CollectorTest, ConsecutiveSamplesShareTheHistory) {
 
 // The shipped expert bounds uphill at other PD gains than Go1's description: the collector says so,
 // and with description_gains it keeps the description's gains and says nothing.
-TEST_F(CollectorTest, WarnsOfCellsAtScaledGainsUnlessDescriptionGains) {
+// The shipped expert converts the soft cells' targets (gain_equivalent_targets), so a collection
+// warns of targets meant for other gains only when an expert config turns that off, and
+// --description_gains leaves none either.
+TEST_F(CollectorTest, WarnsOfCellsAtScaledGainsOnlyWithoutEquivalentTargets) {
   proto::CollectConfig c = Tiny(20);
   c.set_gaits("bound");
+  const std::string soft = path_ + ".expert.txtpb";
+  std::ofstream(soft) << "gain_equivalent_targets: false\n";
+  proto::CollectConfig scaled = c;
+  scaled.set_expert_config(soft);
   ExpectLog(spdlog::level::warn, "scales the PD gains in go1 bound slope (kp x0.63):");
-  Collect(c);
-  std::filesystem::remove(path_);
-  const size_t before = Lines().size();
-  c.set_description_gains(true);
-  Collect(c);
-  const auto lines = Lines();
-  for (size_t i = before; i < lines.size(); ++i)
-    EXPECT_EQ(lines[i].text.find("scales the PD gains"), std::string::npos) << lines[i].text;
+  Collect(scaled);
+  for (int fix = 0; fix < 2; ++fix) {
+    std::filesystem::remove(path_);
+    const size_t before = Lines().size();
+    proto::CollectConfig f = fix == 0 ? c : scaled;
+    if (fix == 1) f.set_description_gains(true);
+    Collect(f);
+    const auto lines = Lines();
+    for (size_t i = before; i < lines.size(); ++i)
+      EXPECT_EQ(lines[i].text.find("scales the PD gains"), std::string::npos) << lines[i].text;
+  }
+  std::filesystem::remove(soft);
 }
 
 TEST_F(CollectorTest, DownhillFractionFlipsTheSlopeOfSlopedEpisodes) {

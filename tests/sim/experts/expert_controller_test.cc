@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "proto/textproto.h"
 #include "sim/eval/runner.h"
 #include "sim/world/world.h"
@@ -51,6 +53,56 @@ TEST_F(ExpertControllerTest, DescriptionGainsOverrideEveryStiffnessScale) {
   expert.Act(world.reading(), obs::PolicyInput{}, cmd);
   JointArray kp{}, kd{};
   EXPECT_FALSE(expert.PdGains(&kp, &kd));  // the runner keeps the description's gains
+}
+
+// gain_equivalent_targets: the joints keep the description's gains, and each target is the one
+// that gives, at the tick's measured state, the PD torque the scaled gains would have given.
+TEST_F(ExpertControllerTest, GainEquivalentTargetsGiveTheScaledTorqueAtTheDescriptionsGains) {
+  for (const char* robot : {"go1", "stoch4"}) {
+    proto::ExpertConfig scaled = DefaultExpertConfig();
+    EXPECT_TRUE(scaled.gain_equivalent_targets()) << "the shipped expert converts";
+    scaled.set_gain_equivalent_targets(false);
+    ASSERT_LT(ResolveParams(scaled, robot, Gait::kBound, 15).kp_scale(), 1.0) << robot;
+    proto::ExpertConfig equivalent = scaled;
+    equivalent.set_gain_equivalent_targets(true);
+    sim::EpisodeConfig cfg;
+    cfg.robot = sim::LoadRobot(robot);
+    cfg.slope_deg = 15;
+    sim::World world(cfg);
+    ExpertController a(scaled), b(equivalent);
+    a.Reset(cfg, world.reading());
+    b.Reset(cfg, world.reading());
+    eval::Command cmd;
+    cmd.velocity = {0.5f, 0.f, 0.f};
+    cmd.gait = Gait::kBound;
+    cmd.theta = GaitTheta(Gait::kBound);
+    JointArray kp_s{}, kd_s{}, kp{}, kd{};
+    const JointArray kp_d = JointKp(cfg.robot), kd_d = JointKd(cfg.robot);
+    const JointArray q0 = DefaultJointAngles(cfg.robot), lo = JointLower(cfg.robot),
+                     hi = JointUpper(cfg.robot);
+    int converted = 0;
+    // Several ticks of the scaled expert in control, so joints move (dq != 0).
+    for (int tick = 0; tick < 25; ++tick) {
+      const sim::SensorReading r = world.reading();
+      const obs::Action as = a.Act(r, obs::PolicyInput{}, cmd);
+      const obs::Action ae = b.Act(r, obs::PolicyInput{}, cmd);
+      ASSERT_TRUE(a.PdGains(&kp_s, &kd_s));
+      ASSERT_FALSE(b.PdGains(&kp, &kd)) << "the equivalent expert keeps the description's gains";
+      for (int j = 0; j < kNumJoints; ++j) {
+        const double tau_scaled = kp_s[j] * (q0[j] + as[j] - r.q[j]) - kd_s[j] * r.qd[j];
+        const double tau_equiv = kp_d[j] * (q0[j] + ae[j] - r.q[j]) - kd_d[j] * r.qd[j];
+        const bool at_limit = q0[j] + ae[j] <= lo[j] + 1e-5 || q0[j] + ae[j] >= hi[j] - 1e-5;
+        if (!at_limit) {
+          EXPECT_NEAR(tau_equiv, tau_scaled, 1e-3 * (1 + std::abs(tau_scaled)))
+              << robot << " joint " << j;
+        }
+        converted += std::abs(ae[j] - as[j]) > 1e-4;
+      }
+      world.SetPdGains(kp_s, kd_s);
+      world.Step(as);
+    }
+    EXPECT_GT(converted, 25) << robot << ": the targets were converted";
+  }
 }
 
 TEST_F(ExpertControllerTest, ShippedConfigSetsEveryParameterForEveryCell) {
