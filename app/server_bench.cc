@@ -105,6 +105,8 @@ struct Curve {
   std::vector<int> attempts;  // per point: 0 first try, 1.. re-measurements
   std::vector<bool> stalls;   // per point: a failing try marked host_stall
   std::vector<bool> strict;   // per point: measured by the strict ladder (or its bisection)
+  // per point: what the server's scheduler decided during it (the counts' growth over the try)
+  std::vector<server::Scheduler::Decisions> decisions;
   int retries = 0;
   int host_stalls = 0;
   int capacity = 0;       // full quality
@@ -225,14 +227,15 @@ struct RetryRule {
 // One measured point; a failing one is measured again as `rule` allows (every try kept).
 void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const RetryRule& rule,
                   const Pinning& pin, const std::string& label, bool strict_ladder,
-                  std::vector<LoadgenResult>* tries, std::vector<int>* attempts,
-                  std::vector<bool>* stalls, std::vector<bool>* strict) {
+                  const server::Scheduler& scheduler, Curve* curve) {
   lc.robots = robots;
   lc.seed = 1000003ull * robots + 17;
   int retries_left = rule.retries, stall_retries_left = rule.stall_retries;
   for (int attempt = 0;; ++attempt) {
     pin.Apply(pin.loadgen);
+    const server::Scheduler::Decisions before = scheduler.decisions();
     LoadgenResult r = RunLoad(lc);
+    const server::Scheduler::Decisions after = scheduler.decisions();
     pin.Apply(pin.server);
     PrintPoint(r, const_cast<char*>(label.c_str()));
     const bool ok = r.error.empty() && Meets(r, c);
@@ -242,10 +245,15 @@ void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const
       std::fprintf(stderr, "  [%s] %3d robots: host stall (load generator send lag p99 %.0f us > %.0f)%s\n",
                    label.c_str(), robots, r.send_lag_p99_us, rule.host_stall_us,
                    stall_retries_left > 0 ? ": measuring again" : "");
-    tries->push_back(std::move(r));
-    attempts->push_back(attempt);
-    stalls->push_back(stall);
-    strict->push_back(strict_ladder);
+    curve->points.push_back(std::move(r));
+    curve->attempts.push_back(attempt);
+    curve->stalls.push_back(stall);
+    curve->strict.push_back(strict_ladder);
+    curve->decisions.push_back({after.held - before.held,
+                                after.joined_shortened - before.joined_shortened,
+                                after.rows_shortened - before.rows_shortened,
+                                after.stalls - before.stalls,
+                                after.multi_thread_iterations - before.multi_thread_iterations});
     if (ok || error) return;
     if (stall && stall_retries_left > 0) {
       --stall_retries_left;
@@ -259,10 +267,7 @@ void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const
 }
 
 struct Arm {
-  Curve curve;
-  std::vector<int> attempts;  // per point
-  std::vector<bool> stalls;   // per point
-  std::vector<bool> strict;   // per point: in the strict ladder
+  Curve curve;  // in measuring order (RunPair sorts it by robot count at the end)
   int fails = 0;              // failing coarse points in a row, every miss counted
   int server_fails = 0;       // failing coarse points in a row, server-caused misses only
   bool strict_stopped = false;  // the strict ladder has ended
@@ -270,7 +275,7 @@ struct Arm {
   // A try of `n` robots meets `c` (among the strict ladder's points with `strict_only`).
   bool Passes(int n, const CapacityCriteria& c, bool strict_only) const {
     for (size_t i = 0; i < curve.points.size(); ++i)
-      if (curve.points[i].robots == n && (!strict_only || strict[i]) && Meets(curve.points[i], c))
+      if (curve.points[i].robots == n && (!strict_only || curve.strict[i]) && Meets(curve.points[i], c))
         return true;
     return false;
   }
@@ -318,7 +323,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       const bool strict = !a.strict_stopped;
       MeasurePoint(lc, n, strict ? any : full_server, rule, pin,
                    strict ? labels[k] : labels[k] + " (server misses only)", strict,
-                   &a.curve.points, &a.attempts, &a.stalls, &a.strict);
+                   servers[k]->scheduler(), &a.curve);
       const LoadgenResult& r = a.curve.points.back();
       if (strict) {
         a.fails = Meets(r, any) ? 0 : a.fails + 1;
@@ -340,7 +345,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       const CapacityCriteria& c = strict ? full : full_server;
       for (int k = 0; k < 2; ++k) {
         Arm& a = arms[k];
-        const std::vector<LoadgenResult> pts = Masked(a.curve.points, strict ? a.strict : std::vector<bool>());
+        const std::vector<LoadgenResult> pts = Masked(a.curve.points, strict ? a.curve.strict : std::vector<bool>());
         const int lo = Knee(pts, c);
         int hi = 0;
         for (const auto& p : pts)
@@ -351,7 +356,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
         lc.tcp_port = servers[k]->tcp_port();
         MeasurePoint(lc, mid, c, rule, pin,
                      labels[k] + (strict ? " bisect" : " bisect (server misses only)"), strict,
-                     &a.curve.points, &a.attempts, &a.stalls, &a.strict);
+                     servers[k]->scheduler(), &a.curve);
       }
     }
   }
@@ -365,9 +370,10 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
     });
     for (size_t i : order) {
       out[k].points.push_back(arms[k].curve.points[i]);
-      out[k].attempts.push_back(arms[k].attempts[i]);
-      out[k].stalls.push_back(arms[k].stalls[i]);
-      out[k].strict.push_back(arms[k].strict[i]);
+      out[k].attempts.push_back(arms[k].curve.attempts[i]);
+      out[k].stalls.push_back(arms[k].curve.stalls[i]);
+      out[k].strict.push_back(arms[k].curve.strict[i]);
+      out[k].decisions.push_back(arms[k].curve.decisions[i]);
     }
     Curve& c = out[k];
     const std::vector<LoadgenResult> strict_points = Masked(c.points, c.strict);
@@ -400,6 +406,15 @@ proto::ServerBenchCurve CurveMessage(const Curve& c) {
     if (i < c.stalls.size() && c.stalls[i]) p->set_host_stall(true);
     const bool strict = i >= c.strict.size() || c.strict[i];
     if (!strict) p->set_beyond_strict_ladder(true);
+    if (i < c.decisions.size()) {
+      const server::Scheduler::Decisions& d = c.decisions[i];
+      auto* m = p->mutable_decisions();
+      m->set_held(d.held);
+      m->set_joined_shortened(d.joined_shortened);
+      m->set_rows_shortened(d.rows_shortened);
+      m->set_stalls(d.stalls);
+      m->set_multi_thread_iterations(d.multi_thread_iterations);
+    }
     if (strict && c.points[i].robots == c.capacity && Meets(c.points[i], full)) {
       out.set_capacity_p99_ms(p->p99_ms());
       out.set_capacity_server_p99_ms(p->server_p99_ms());
