@@ -3,6 +3,8 @@
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/message.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 
@@ -62,6 +64,28 @@ Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q) {
   J.col(1) << dxdh, -sa * dzdh, ca * dzdh;
   J.col(2) << dxdk, -sa * dzdk, ca * dzdk;
   return J;
+}
+
+LegVelocityEstimate TrunkVelocityFromLegs(const std::array<LegGeometry, kNumLegs>& legs,
+                                          const JointArray& q, const JointArray& dq,
+                                          const Eigen::Vector3d& gyro, double contact_band) {
+  std::array<Eigen::Vector3d, kNumLegs> p, v;
+  double lowest = 0;
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const Eigen::Vector3d ql(q[3 * leg], q[3 * leg + 1], q[3 * leg + 2]);
+    const Eigen::Vector3d dql(dq[3 * leg], dq[3 * leg + 1], dq[3 * leg + 2]);
+    p[leg] = LegForward(legs[leg], ql);
+    v[leg] = -(LegJacobian(legs[leg], ql) * dql + gyro.cross(p[leg]));
+    lowest = leg == 0 ? p[leg].z() : std::min(lowest, p[leg].z());
+  }
+  LegVelocityEstimate out;
+  for (int leg = 0; leg < kNumLegs; ++leg)
+    if (p[leg].z() <= lowest + contact_band) {
+      out.velocity += v[leg];
+      ++out.feet;
+    }
+  out.velocity /= out.feet;
+  return out;
 }
 
 IkResult LegInverse(const LegGeometry& g, const Eigen::Vector3d& foot) {

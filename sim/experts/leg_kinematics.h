@@ -29,6 +29,22 @@ Eigen::Vector3d LegForward(const LegGeometry& g, const Eigen::Vector3d& q);
 // d(foot position)/dq, 3x3, m/rad, at q.
 Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q);
 
+// A kinematic estimate of the trunk's linear velocity, trunk frame (m/s), from what a robot
+// measures: joint angles q and velocities dq (joint order of proto/joints.h) and the gyroscope.
+// A foot at rest on the ground gives v = -(J(q_leg) dq_leg + gyro x p_foot); the feet taken to be
+// on the ground are those within `contact_band` m of the lowest along the trunk's -z (no contact
+// sensor), and their estimates are averaged. In flight or while feet slip it is wrong by the
+// feet's own motion. Candidate observation feature for the learned policy (issue 13): the
+// expert reads the true velocity, the policy's history has none; measured in
+// tests/sim/experts/leg_kinematics_test.cc (TrunkVelocityFromLegsTracksTheTrueVelocity).
+struct LegVelocityEstimate {
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  int feet = 0;  // feet the estimate averages (1..4)
+};
+LegVelocityEstimate TrunkVelocityFromLegs(const std::array<LegGeometry, kNumLegs>& legs,
+                                          const JointArray& q, const JointArray& dq,
+                                          const Eigen::Vector3d& gyro, double contact_band = 0.02);
+
 struct IkResult {
   Eigen::Vector3d q;     // (3) rad: abduction, hip, knee (knee <= 0, bent backward)
   bool reachable = true; // false when the target was clamped onto the workspace

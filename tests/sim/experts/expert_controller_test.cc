@@ -105,6 +105,60 @@ TEST_F(ExpertControllerTest, GainEquivalentTargetsGiveTheScaledTorqueAtTheDescri
   }
 }
 
+// The kinematic velocity estimate (leg_kinematics.h) against the simulator's true trunk
+// velocity, under the expert walking at 0.5 m/s (no domain randomisation: deterministic), from
+// 1.5 s to 5 s: per tick, and averaged over the policy's 4-tick history. Measured (2026-12-18;
+// 4-tick rms, bias): Go1 trot 0.048, -0.036; Stoch 4 trot up 15 degrees 0.038, -0.008; Stoch 4
+// pace up 0.153, +0.033; Go1 bound 0.254, +0.164; Stoch 5 pronk 0.753, -0.490 (in flight no foot
+// is on the ground and the lowest feet's swing is read as trunk motion). Each case's bound is
+// its measured figure plus about a third, so a change that degrades the estimate fails.
+TEST_F(ExpertControllerTest, TrunkVelocityFromLegsTracksTheTrueVelocity) {
+  struct Case { const char* robot; Gait gait; double slope, bound; };
+  for (const Case& c : {Case{"go1", Gait::kTrot, 0, 0.065}, Case{"go1", Gait::kBound, 0, 0.34},
+                        Case{"stoch4", Gait::kTrot, 15, 0.05}, Case{"stoch4", Gait::kPace, 15, 0.2},
+                        Case{"stoch5", Gait::kPronk, 0, 1.0}}) {
+    sim::EpisodeConfig cfg;
+    cfg.robot = sim::LoadRobot(c.robot);
+    cfg.slope_deg = c.slope;
+    sim::World world(cfg);
+    ExpertController expert;
+    expert.Reset(cfg, world.reading());
+    JointArray kp{}, kd{};
+    if (expert.PdGains(&kp, &kd)) world.SetPdGains(kp, kd);
+    eval::Command cmd;
+    cmd.velocity = {0.5f, 0.f, 0.f};
+    cmd.gait = c.gait;
+    cmd.theta = GaitTheta(c.gait);
+    const auto legs = LegGeometries(cfg.robot);
+    std::vector<double> est, truth;
+    for (int tick = 0; tick < 250; ++tick) {
+      const sim::SensorReading r = world.reading();
+      ASSERT_FALSE(r.fallen) << c.robot;
+      if (tick >= 75) {
+        est.push_back(TrunkVelocityFromLegs(legs, r.q, r.qd, r.base_ang_vel_body).velocity.x());
+        truth.push_back(r.base_lin_vel_body.x());
+      }
+      world.Step(expert.Act(r, obs::PolicyInput{}, cmd));
+    }
+    double se1 = 0, se4 = 0, mean_err = 0;
+    int n4 = 0;
+    for (size_t i = 0; i < est.size(); ++i) {
+      se1 += (est[i] - truth[i]) * (est[i] - truth[i]);
+      mean_err += est[i] - truth[i];
+      if (i >= 3) {
+        double e = 0, t = 0;
+        for (size_t k = i - 3; k <= i; ++k) e += est[k] / 4, t += truth[k] / 4;
+        se4 += (e - t) * (e - t);
+        ++n4;
+      }
+    }
+    const double rms1 = std::sqrt(se1 / est.size()), rms4 = std::sqrt(se4 / n4);
+    std::printf("%s %s %.0f deg: per tick rms %.3f m/s, 4-tick mean rms %.3f, bias %+.3f\n", c.robot,
+                std::string(GaitName(c.gait)).c_str(), c.slope, rms1, rms4, mean_err / est.size());
+    EXPECT_LT(rms4, c.bound) << c.robot << " " << GaitName(c.gait);
+  }
+}
+
 TEST_F(ExpertControllerTest, ShippedConfigSetsEveryParameterForEveryCell) {
   const proto::ExpertConfig c = DefaultExpertConfig();
   const auto* d = proto::ExpertGaitParams::descriptor();
