@@ -5,7 +5,7 @@
 # (set_property(GLOBAL APPEND PROPERTY MORPHD_CLI_LIBS morphd::x)); this folder links them all.
 get_property(_cli_libs GLOBAL PROPERTY MORPHD_CLI_LIBS)
 morphd_library(app
-  SOURCES verbs.cc demo.cc drill.cc eval_cli.cc loadgen_cli.cc server_bench.cc html.cc report.cc report_common.cc report_sections.cc report_figures.cc
+  SOURCES verbs.cc demo.cc drill.cc eval_cli.cc loadgen_cli.cc server_bench.cc server_bench_ladder.cc html.cc report.cc report_common.cc report_sections.cc report_figures.cc
   DEPS morphd::proto Eigen3::Eigen ${_cli_libs}
        morphd::server morphd::loadgen morphd::sim_world morphd::eval morphd::eval_policy
        morphd::experts morphd::farm

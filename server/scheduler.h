@@ -103,6 +103,12 @@ class Scheduler {
   struct Decisions {
     uint64_t held = 0, joined_shortened = 0, rows_shortened = 0, stalls = 0;
     uint64_t multi_thread_iterations = 0;  // iterations that used the workspace's helpers
+    // The decisions taken since `before` (an earlier reading of the same scheduler).
+    Decisions Since(const Decisions& before) const {
+      return {held - before.held, joined_shortened - before.joined_shortened,
+              rows_shortened - before.rows_shortened, stalls - before.stalls,
+              multi_thread_iterations - before.multi_thread_iterations};
+    }
   };
   Decisions decisions() const;
 
