@@ -19,6 +19,7 @@
 #include "tests/clients/test_robots.h"
 #include "tests/support/log_checked_test.h"
 #include "tests/support/time_scale.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::clients {
 namespace {
@@ -44,7 +45,7 @@ TEST_F(DiscoveryTest, HostsFileLookupReadsNamesAliasesAndSkipsTheRest) {
 }
 
 TEST_F(DiscoveryTest, ResolvesEveryAddressOfANameOnce) {
-  const std::string file = ::testing::TempDir() + "discovery_hosts_" + std::to_string(::getpid());
+  const std::string file = morphd::testing::TempPath("discovery_hosts");
   std::ofstream(file) << "127.0.0.1 fleet\n127.0.0.2 fleet\n127.0.0.3 fleet\n127.0.0.2 fleet\n";
   const auto all = ResolveAllIpv4("fleet", 7800, file);
   ASSERT_EQ(all.size(), 3u);
@@ -115,7 +116,7 @@ class FleetSessionTest : public morphd::testing::LogCheckedTest {
       s->Start();
       servers_.push_back(std::move(s));
     }
-    hosts_ = ::testing::TempDir() + "fleet_hosts_" + std::to_string(::getpid());
+    hosts_ = morphd::testing::TempPath("fleet_hosts");
     std::ofstream(hosts_) << "127.0.0.1 fleet\n127.0.0.2 fleet\n127.0.0.3 fleet\n";
   }
   void TearDown() override {

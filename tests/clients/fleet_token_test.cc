@@ -16,6 +16,7 @@
 #include "tests/clients/test_robots.h"
 #include "tests/support/log_checked_test.h"
 #include "tests/support/time_scale.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::clients {
 namespace {
@@ -24,9 +25,8 @@ class FleetTokenSessionTest : public morphd::testing::LogCheckedTest {
  protected:
   void SetUp() override {
     LogCheckedTest::SetUp();
-    const std::string tag = std::to_string(::getpid());
-    secret_ = ::testing::TempDir() + "fleet_token_secret_" + tag;
-    hosts_ = ::testing::TempDir() + "fleet_token_hosts_" + tag;
+    secret_ = morphd::testing::TempPath("fleet_token_secret");
+    hosts_ = morphd::testing::TempPath("fleet_token_hosts");
     std::ofstream(secret_) << "a fleet secret of more than thirty-two bytes, for the test\n";
     std::ofstream(hosts_) << "127.0.0.1 fleet\n127.0.0.2 fleet\n";
   }

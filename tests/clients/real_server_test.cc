@@ -20,6 +20,7 @@
 #include "clients/session.h"
 #include "tests/clients/test_robots.h"
 #include "tests/support/log_checked_test.h"
+#include "tests/support/temp_path.h"
 
 extern char** environ;
 
@@ -30,7 +31,7 @@ namespace {
 class ServeProcess {
  public:
   explicit ServeProcess(const std::string& tag) {
-    port_file_ = ::testing::TempDir() + "morphd_clients_" + tag + "_" + std::to_string(::getpid()) + ".json";
+    port_file_ = morphd::testing::TempPath("clients_" + tag + ".json");
     std::remove(port_file_.c_str());
     std::vector<std::string> args = {MORPHD_BIN, "serve", "--bind_address=127.0.0.1", "--tcp_port=0", "--udp_port=0",
                                      "--metrics_port=0", "--port_file", port_file_,

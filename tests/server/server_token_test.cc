@@ -9,6 +9,7 @@
 
 #include "server/session_token.h"
 #include "tests/server/server_fixture.h"
+#include "tests/support/temp_path.h"
 
 namespace morphd::server::test {
 namespace {
@@ -17,7 +18,7 @@ class FleetTokenTest : public testing::LogCheckedTest {
  protected:
   void SetUp() override {
     LogCheckedTest::SetUp();
-    secret_file_ = ::testing::TempDir() + "fleet_secret_" + std::to_string(::getpid());
+    secret_file_ = morphd::testing::TempPath("fleet_secret");
     std::ofstream(secret_file_) << "0123456789abcdef0123456789abcdef-test-fleet-secret\n";
   }
   void TearDown() override {
