@@ -56,31 +56,70 @@ using Clock = std::chrono::steady_clock;
 
 }  // namespace
 
-Roofline MeasureRoofline(const models::Policy& policy, const models::SampleOptions& base,
-                         int rows, double seconds) {
-  Roofline r;
+namespace {
+// A level robot with a Go1-like profile: the rows every roofline measurement samples.
+obs::PolicyInput BenchInput() {
   obs::PolicyInput in;
   for (int j = 0; j < obs::kHistoryLength; ++j) in.history[j * obs::kStepDim + 2] = -1.f;
   in.profile = {0.4f, 0.13f, 0.08f, 0.23f, 0.24f, 4.8f, 0.51f, 0.89f, 0.16f};
-  {  // batched: all rows begun together, stepped together until done
-    models::Workspace ws(policy, rows);
-    std::vector<int> ids(rows);
-    for (int i = 0; i < rows; ++i) ids[i] = i;
-    uint64_t actions = 0, seed = 1;
-    const auto t0 = Clock::now();
-    while (std::chrono::duration<double>(Clock::now() - t0).count() < seconds) {
-      for (int i = 0; i < rows; ++i) {
-        auto o = base;
-        o.seed = seed++;
-        models::BeginRow(policy, ws, i, in, o);
-      }
-      while (models::RemainingSteps(ws, 0) > 0) models::StepRows(policy, ws, ids);
-      std::array<float, 12> a;
-      for (int i = 0; i < rows; ++i) models::ReadAction(policy, ws, i, a);
-      actions += rows;
+  return in;
+}
+}  // namespace
+
+double BatchedActionsPerS(const models::Policy& policy, const models::SampleOptions& base, int rows,
+                          double seconds) {
+  const obs::PolicyInput in = BenchInput();
+  models::Workspace ws(policy, rows);
+  std::vector<int> ids(rows);
+  for (int i = 0; i < rows; ++i) ids[i] = i;
+  uint64_t actions = 0, seed = 1;
+  const auto t0 = Clock::now();
+  while (std::chrono::duration<double>(Clock::now() - t0).count() < seconds) {
+    for (int i = 0; i < rows; ++i) {
+      auto o = base;
+      o.seed = seed++;
+      models::BeginRow(policy, ws, i, in, o);
     }
-    r.batched_actions_per_s = actions / std::chrono::duration<double>(Clock::now() - t0).count();
+    while (models::RemainingSteps(ws, 0) > 0) models::StepRows(policy, ws, ids);
+    std::array<float, 12> a;
+    for (int i = 0; i < rows; ++i) models::ReadAction(policy, ws, i, a);
+    actions += rows;
   }
+  return actions / std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+DeadlineRoofline PickDeadlineRoofline(std::vector<DeadlinePoint> points, double deadline_ms) {
+  DeadlineRoofline r;
+  for (const DeadlinePoint& p : points)
+    if (p.action_ms <= deadline_ms && p.robots > r.robots) {
+      r.robots = p.robots;
+      r.rows = p.rows;
+    }
+  r.points = std::move(points);
+  return r;
+}
+
+DeadlineRoofline MeasureDeadlineRoofline(const models::Policy& policy,
+                                         const models::SampleOptions& base, int max_rows,
+                                         double deadline_ms, double seconds_per_size) {
+  std::vector<DeadlinePoint> points;
+  for (int b : {1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64}) {
+    if (b > max_rows) break;
+    DeadlinePoint p;
+    p.rows = b;
+    const double per_s = BatchedActionsPerS(policy, base, b, seconds_per_size);
+    p.action_ms = 1000.0 * b / per_s;
+    p.robots = per_s / 50;
+    points.push_back(p);
+  }
+  return PickDeadlineRoofline(std::move(points), deadline_ms);
+}
+
+Roofline MeasureRoofline(const models::Policy& policy, const models::SampleOptions& base,
+                         int rows, double seconds) {
+  Roofline r;
+  const obs::PolicyInput in = BenchInput();
+  r.batched_actions_per_s = BatchedActionsPerS(policy, base, rows, seconds);
   {  // one row at a time
     models::Workspace ws(policy, 1);
     uint64_t actions = 0;
@@ -288,6 +327,18 @@ int RunServerBench(const std::vector<std::string>& argv) {
       std::fprintf(stderr, "%s run %d/%d (load %s): measuring the compute roofline (%d rows)...\n",
                    key.c_str(), run + 1, runs, rm->load_before().c_str(), max_batch);
       const Roofline before = MeasureRoofline(*policy, opts, max_batch, 2.0);
+      const double deadline_ms = base.scheduler().deadline_ms();
+      const DeadlineRoofline dl = MeasureDeadlineRoofline(*policy, opts, max_batch, deadline_ms, 0.3);
+      rm->set_roofline_deadline_robots(num(dl.robots));
+      rm->set_roofline_deadline_rows(dl.rows);
+      for (const DeadlinePoint& p : dl.points) {
+        proto::DeadlineRooflinePoint* q = rm->add_roofline_deadline_curve();
+        q->set_rows(p.rows);
+        q->set_action_ms(num(p.action_ms));
+        q->set_robots(num(p.robots));
+      }
+      std::fprintf(stderr, "%s run %d: deadline roofline %.1f robots (%d rows, every step of them "
+                   "within %.0f ms)\n", key.c_str(), run + 1, dl.robots, dl.rows, deadline_ms);
       const auto [batched, unbatched] =
           RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, rule, flags.bisect(),
                   flags.patience(), pin, key, flags.keep_awake());
@@ -304,6 +355,9 @@ int RunServerBench(const std::vector<std::string>& argv) {
       rm->set_capacity_fraction_of_roofline(num(ratio(batched.capacity, roof)));
       rm->set_capacity_ratio_batched_to_unbatched(num(ratio(batched.capacity, unbatched.capacity)));
       rm->set_capacity_fraction_of_roofline_server_misses(num(ratio(batched.capacity_server, roof)));
+      rm->set_capacity_fraction_of_deadline_roofline(num(ratio(batched.capacity, dl.robots)));
+      rm->set_capacity_fraction_of_deadline_roofline_server_misses(
+          num(ratio(batched.capacity_server, dl.robots)));
       rm->set_capacity_ratio_batched_to_unbatched_server_misses(
           num(ratio(batched.capacity_server, unbatched.capacity_server)));
       rm->set_load_after(LoadAverage());
@@ -312,17 +366,22 @@ int RunServerBench(const std::vector<std::string>& argv) {
                    "%s run %d: capacity %d robots batched (%d with degraded replies allowed), %d "
                    "unbatched (%.2fx); roofline %.1f (%.0f %%); load %s -> %s\n"
                    "%s run %d: server-caused misses only: %d robots batched (%.0f %% of roofline), "
-                   "%d unbatched\n",
+                   "%d unbatched; of the deadline roofline: %.0f %% (every miss), %.0f %% (server "
+                   "misses)\n",
                    key.c_str(), run + 1, batched.capacity, batched.capacity_any,
                    unbatched.capacity, ratio(batched.capacity, unbatched.capacity), roof,
                    100 * ratio(batched.capacity, roof), rm->load_before().c_str(),
                    rm->load_after().c_str(), key.c_str(), run + 1, batched.capacity_server,
-                   100 * ratio(batched.capacity_server, roof), unbatched.capacity_server);
+                   100 * ratio(batched.capacity_server, roof), unbatched.capacity_server,
+                   100 * ratio(batched.capacity, dl.robots), 100 * ratio(batched.capacity_server, dl.robots));
     }
     // Summary over the runs; the top-level fields are the median run's (by batched capacity).
-    std::vector<double> cb, cu, ca, fr, rf, rt, sb, su, sf;
+    std::vector<double> cb, cu, ca, fr, rf, rt, sb, su, sf, dr, df, dfs;
     bool above = true, above_server = true;
     for (const auto& r : out.runs()) {
+      dr.push_back(r.roofline_deadline_robots());
+      df.push_back(r.capacity_fraction_of_deadline_roofline());
+      dfs.push_back(r.capacity_fraction_of_deadline_roofline_server_misses());
       sb.push_back(r.batched().capacity_robots_server_misses());
       su.push_back(r.unbatched().capacity_robots_server_misses());
       sf.push_back(r.capacity_fraction_of_roofline_server_misses());
@@ -364,6 +423,9 @@ int RunServerBench(const std::vector<std::string>& argv) {
     sm->set_unbatched_capacity_server_misses_median(num(Median(su)));
     sm->set_fraction_of_roofline_server_misses_median(num(Median(sf)));
     sm->set_batched_above_unbatched_every_run_server_misses(above_server);
+    sm->set_roofline_deadline_robots_median(num(Median(dr)));
+    sm->set_fraction_of_deadline_roofline_median(num(Median(df)));
+    sm->set_fraction_of_deadline_roofline_server_misses_median(num(Median(dfs)));
     std::vector<int> order(runs);
     for (int i = 0; i < runs; ++i) order[i] = i;
     std::sort(order.begin(), order.end(), [&](int a, int b) { return cb[a] < cb[b]; });
@@ -395,6 +457,12 @@ int RunServerBench(const std::vector<std::string>& argv) {
                  100 * sm->batched_capacity_server_misses_spread(),
                  sm->unbatched_capacity_server_misses_median(),
                  100 * sm->fraction_of_roofline_server_misses_median(), above_server ? "yes" : "no");
+    std::fprintf(stderr,
+                 "%s over %d runs: deadline roofline %.1f robots median; batched %.0f %% of it "
+                 "(every miss), %.0f %% (server-caused misses only)\n",
+                 key.c_str(), runs, sm->roofline_deadline_robots_median(),
+                 100 * sm->fraction_of_deadline_roofline_median(),
+                 100 * sm->fraction_of_deadline_roofline_server_misses_median());
     per_sampler.emplace_back(key, std::move(out));
   }
   head.set_load_after(LoadAverage());

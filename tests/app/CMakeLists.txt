@@ -1,6 +1,6 @@
 # The top floor's own code: the controller factory behind `morphd eval` / `morphd plot`.
 morphd_test(app_test
-  SOURCES eval_cli_test.cc
+  SOURCES eval_cli_test.cc server_bench_test.cc
   DEPS morphd::app GTest::gmock GTest::gtest_main)
 # `morphd report`'s command lines, figures and refusals.
 morphd_test(app_report_test
