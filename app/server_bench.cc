@@ -185,7 +185,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
       "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]\n"
-      "       [--jitter_s 10] [--warm_start_steps 0]",
+      "       [--jitter_s 10] [--warm_start_steps 0] [--late_shortening_stride 2]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
@@ -214,6 +214,9 @@ int RunServerBench(const std::vector<std::string>& argv) {
                                       std::to_string(flags.stall_retries()));
   if (flags.threads() < 1 || flags.threads() > 64)
     return cli::UsageError(usage, "--threads must be in 1..64, got " + std::to_string(flags.threads()));
+  if (!(flags.late_shortening_stride() >= 1 && flags.late_shortening_stride() <= 60))
+    return cli::UsageError(usage, "--late_shortening_stride must be in [1, 60], got " +
+                                      std::to_string(flags.late_shortening_stride()));
   if (flags.pin() != "auto" && flags.pin() != "on" && flags.pin() != "off")
     return cli::UsageError(usage, "--pin must be auto, on or off, got '" + flags.pin() + "'");
   const std::string json_path = flags.json(), samplers = flags.samplers();
@@ -263,6 +266,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
   head.set_loadgen_pinned(pin.on);
   head.set_pin_note(pin.note);
   head.set_keep_awake(flags.keep_awake());
+  head.set_late_shortening_stride(flags.late_shortening_stride());
   head.set_load_before(LoadAverage());
   {
     char buf[32];
@@ -304,6 +308,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
     cfg.mutable_scheduler()->set_sampler(name);
     cfg.mutable_scheduler()->set_steps(name == "ddpm" ? 0 : 10);
     cfg.mutable_scheduler()->set_warm_start_steps(flags.warm_start_steps());
+    cfg.mutable_scheduler()->set_late_shortening_stride(flags.late_shortening_stride());
     models::SampleOptions opts;
     try {
       opts = server::ResolveSampleOptions(cfg.scheduler(), *policy);

@@ -256,6 +256,8 @@ proto::ServerBenchCurve CurveMessage(const Curve& c) {
       m->set_rows_shortened(d.rows_shortened);
       m->set_stalls(d.stalls);
       m->set_multi_thread_iterations(d.multi_thread_iterations);
+      m->set_deferred(d.deferred);
+      m->set_deferred_whole(d.deferred_whole);
     }
     if (strict && c.points[i].robots == c.capacity && Meets(c.points[i], full)) {
       out.set_capacity_p99_ms(p->p99_ms());

@@ -54,11 +54,15 @@ Scheduler::Scheduler(const proto::SchedulerConfig& config,
   if (!(config.reserve_ms() >= 0 && config.reserve_ms() < config.deadline_ms()))
     throw ConfigError("scheduler.reserve_ms must be in [0, deadline_ms), got " +
                       std::to_string(config.reserve_ms()));
+  if (!(config.late_shortening_stride() >= 1.0 && config.late_shortening_stride() <= 60.0))
+    throw ConfigError("scheduler.late_shortening_stride must be in [1, 60], got " +
+                      std::to_string(config.late_shortening_stride()));
   if (!policy) throw ConfigError("scheduler: no policy");
   rule_.safety = config.safety_factor();
   rule_.reserve_us = config.reserve_ms() * 1000.0;
   rule_.min_steps = config.min_steps();
   rule_.degrade = config.degrade();
+  rule_.late_stride = config.late_shortening_stride();
   threads_ = config.threads();
   options_ = ResolveSampleOptions(config_, *policy);
   ring_.resize(config.queue_limit());
@@ -149,6 +153,8 @@ Scheduler::Decisions Scheduler::decisions() const {
   d.held = held_.load(std::memory_order_relaxed);
   d.joined_shortened = joined_shortened_.load(std::memory_order_relaxed);
   d.rows_shortened = rows_shortened_.load(std::memory_order_relaxed);
+  d.deferred = deferred_.load(std::memory_order_relaxed);
+  d.deferred_whole = deferred_whole_.load(std::memory_order_relaxed);
   std::lock_guard<std::mutex> lock(published_mu_);
   d.stalls = published_stalls_;
   d.multi_thread_iterations = published_multi_;
@@ -277,9 +283,15 @@ void Scheduler::Answer(const Request& r, proto::ActionStatus status, const std::
 
 void Scheduler::Admit(Clock::time_point now) {
   // The rows in flight, as the per-iteration time they tolerate (scheduler_rule.h).
+  // A row left on its full schedule though predicted to miss (PlanRow's deferral,
+  // late_stride > 1) counts with the steps it is sure to get, as if it had been shortened.
   Tolerance tol(rule_);
-  for (int row : active_)
-    tol.Add(Us(rows_[row].req.deadline - now), models::RemainingSteps(*workspace_, row));
+  const double iter_now = IterUs(std::max(static_cast<int>(active_.size()), 1));
+  for (int row : active_) {
+    const double left = Us(rows_[row].req.deadline - now);
+    const int remaining = models::RemainingSteps(*workspace_, row);
+    tol.Add(left, rule_.late_stride > 1 ? FitSteps(left, remaining, iter_now, rule_) : remaining);
+  }
   while (!free_rows_.empty()) {
     Request req;
     AdmitDecision d{};
@@ -322,7 +334,10 @@ void Scheduler::Admit(Clock::time_point now) {
       joined_shortened_.fetch_add(1, std::memory_order_relaxed);
     }
     free_rows_.pop_back();
-    tol.Add(Us(req.deadline - now), models::RemainingSteps(*workspace_, row));
+    tol.Add(Us(req.deadline - now),
+            d.deferred_to > 0 ? d.deferred_to : models::RemainingSteps(*workspace_, row));
+    r.deferred = d.deferred_to > 0;
+    if (r.deferred) deferred_.fetch_add(1, std::memory_order_relaxed);
     r.req = std::move(req);
     r.active = true;
     r.steps_done = 0;
@@ -338,8 +353,15 @@ void Scheduler::Plan(Clock::time_point now) {
   for (int row : active_) {
     Row& r = rows_[row];
     const int remaining = models::RemainingSteps(*workspace_, row);
-    const int keep = PlanRow(Us(r.req.deadline - now), remaining, iter, rule_);
-    if (keep >= remaining) continue;
+    const double left = Us(r.req.deadline - now);
+    const int keep = PlanRow(left, remaining, iter, rule_, !r.degraded);
+    if (keep >= remaining) {
+      if (!r.deferred && !r.degraded && FitSteps(left, remaining, iter, rule_) < remaining) {
+        r.deferred = true;  // kept on its full schedule though predicted to miss
+        deferred_.fetch_add(1, std::memory_order_relaxed);
+      }
+      continue;
+    }
     models::ShortenRow(*policy_, *workspace_, row, keep);
     r.degraded = true;
     rows_shortened_.fetch_add(1, std::memory_order_relaxed);
@@ -367,6 +389,7 @@ void Scheduler::FinishDone() {
       for (float v : act) a.add_joint_targets(v);
       s.actions.fetch_add(1, std::memory_order_relaxed);
       if (r.degraded) s.degraded.fetch_add(1, std::memory_order_relaxed);
+      if (r.deferred && !r.degraded) deferred_whole_.fetch_add(1, std::memory_order_relaxed);
     } else {
       a.set_status(proto::ACTION_NON_FINITE);
       a.set_detail("the sampled action was not finite");

@@ -99,15 +99,19 @@ class Scheduler {
   // Predicted duration of one iteration with `rows` rows, us (after the online scaling).
   double PredictIterationUs(int rows) const;
   // Decisions so far: requests held at a boundary (kWait, counted once per boundary), requests
-  // that joined shortened, rows in flight shortened, iterations counted as stalls.
+  // that joined shortened, rows in flight shortened, iterations counted as stalls; rows kept on
+  // their full schedule though predicted to miss (deferred, once per row: PlanRow's
+  // late_stride) and of those the ones that finished with every step (deferred_whole).
   struct Decisions {
     uint64_t held = 0, joined_shortened = 0, rows_shortened = 0, stalls = 0;
     uint64_t multi_thread_iterations = 0;  // iterations that used the workspace's helpers
+    uint64_t deferred = 0, deferred_whole = 0;
     // The decisions taken since `before` (an earlier reading of the same scheduler).
     Decisions Since(const Decisions& before) const {
       return {held - before.held, joined_shortened - before.joined_shortened,
               rows_shortened - before.rows_shortened, stalls - before.stalls,
-              multi_thread_iterations - before.multi_thread_iterations};
+              multi_thread_iterations - before.multi_thread_iterations,
+              deferred - before.deferred, deferred_whole - before.deferred_whole};
     }
   };
   Decisions decisions() const;
@@ -117,6 +121,7 @@ class Scheduler {
     Request req;
     bool active = false;
     bool degraded = false;
+    bool deferred = false;  // kept on its full schedule at a boundary that predicted a miss
     int steps_done = 0;
     Clock::time_point started;
   };
@@ -163,6 +168,7 @@ class Scheduler {
   uint64_t published_stalls_ = 0, published_multi_ = 0;
   int since_publish_ = 0;
   std::atomic<uint64_t> held_{0}, joined_shortened_{0}, rows_shortened_{0};
+  std::atomic<uint64_t> deferred_{0}, deferred_whole_{0};
 
   // Shared with the submitting threads, under mutex_.
   mutable std::mutex mutex_;

@@ -54,12 +54,22 @@ bool IterationCost::Observe(int rows, double step_us, double other_us) {
   return false;
 }
 
-int PlanRow(double left_us, int remaining, double iter_us, const RuleParams& p) {
+int FitSteps(double left_us, int remaining, double iter_us, const RuleParams& p) {
   if (remaining <= 1 || !p.degrade) return remaining;
   const double per = iter_us * p.safety;
   if (remaining * per + p.reserve_us <= left_us) return remaining;
   const double fit = std::floor((left_us - p.reserve_us) / per);
   return static_cast<int>(std::clamp(fit, 1.0, static_cast<double>(remaining)));
+}
+
+int PlanRow(double left_us, int remaining, double iter_us, const RuleParams& p,
+            bool full_schedule) {
+  const int fit = FitSteps(left_us, remaining, iter_us, p);
+  if (fit >= remaining) return remaining;
+  // Deferring one iteration: the next boundary comes after about iter_us x safety, and then
+  // fit - 1 steps still fit, so the row loses no step by waiting; it may even finish whole.
+  if (full_schedule && fit >= 2 && remaining - 1 <= p.late_stride * (fit - 1)) return remaining;
+  return fit;
 }
 
 void Tolerance::Add(double left_us, int remaining) {
@@ -85,6 +95,10 @@ AdmitDecision DecideAdmit(double left_us, int full_steps, double begin_us, doubl
   const double fit = std::floor((left_us - begin_us - p.reserve_us) / per);
   const int steps = static_cast<int>(
       std::clamp(fit, static_cast<double>(p.min_steps), static_cast<double>(full_steps)));
+  // As PlanRow: join on the full schedule while shortening it at a later boundary costs no step
+  // and keeps the stride within late_stride (the prediction is cautious; it may finish whole).
+  if (fit >= 2 && full_steps - 1 <= p.late_stride * (fit - 1))
+    return {Admission::kJoin, full_steps, steps};
   return {Admission::kJoinShortened, steps};
 }
 

@@ -9,8 +9,13 @@
 //                  replies). A measurement far above the prediction is a stall (the thread lost
 //                  its CPU): it is counted, not learnt, because a preemption is paid once, not by
 //                  every remaining step of every row.
-//   PlanRow        how many steps a row in flight keeps: all its remaining steps unless
+//   FitSteps       how many steps a row in flight can have: all its remaining steps unless
 //                  remaining x per-step x safety + reserve overruns its deadline.
+//   PlanRow        what a row does at this boundary: keep its schedule, or be shortened to
+//                  FitSteps now. A row predicted to miss is shortened at the last boundary
+//                  where that costs it no step and keeps its DDIM stride bounded (the
+//                  prediction carries the safety factor and the reserve, so many such rows
+//                  finish in time with every step).
 //   DecideAdmit    whether the oldest waiting request joins the batch at this boundary, waits
 //                  for the next one, joins shortened, or is refused.
 //
@@ -60,12 +65,25 @@ struct RuleParams {
   double reserve_us = 1000; // slack a row keeps in hand for one stall before its deadline
   int min_steps = 1;        // the fewest steps a shortened row or a late joiner gets
   bool degrade = true;      // false: never shorten (rows may then answer late)
+  // A row predicted to miss keeps its full schedule while, shortened at the next boundary
+  // instead, it would cover its timesteps left at a DDIM stride of at most this; 1 = shorten
+  // at the first boundary that predicts a miss (the rule before 2026-12-18).
+  double late_stride = 2.0;
 };
 
-// Steps a row in flight keeps at this boundary: `remaining` when
+// Steps a row in flight can have at this boundary: `remaining` when
 //   remaining x iter_us x safety + reserve <= left_us,
-// else the most that fit, at least 1 (it is answered DEGRADED). left_us: time to its deadline.
-int PlanRow(double left_us, int remaining, double iter_us, const RuleParams& p);
+// else the most that fit, at least 1. left_us: time to its deadline.
+int FitSteps(double left_us, int remaining, double iter_us, const RuleParams& p);
+
+// Steps a row in flight keeps at this boundary; fewer than `remaining` = shorten it now to that
+// many (DDIM over its timesteps left; answered DEGRADED). A row on its full schedule
+// (`full_schedule`: not shortened before, so `remaining` = its timesteps left) whose FitSteps F
+// falls short is left alone while deferring is free and mild: one more iteration at the
+// predicted cost still leaves F - 1 steps for the R - 1 timesteps after it (F >= 2), at a stride
+// (R - 1) / (F - 1) <= late_stride. Otherwise it is shortened to F now.
+int PlanRow(double left_us, int remaining, double iter_us, const RuleParams& p,
+            bool full_schedule = true);
 
 // The largest per-iteration time a set of rows in flight tolerates and still all finish in
 // time: min over rows of (left_us - reserve) / (remaining x safety); +inf with no rows.
@@ -91,9 +109,13 @@ enum class Admission {
 struct AdmitDecision {
   Admission what;
   int steps;  // steps it joins with (kJoin: full_steps)
+  // kJoin only: > 0 when its full steps are predicted not to fit but it joins with its full
+  // schedule anyway (late_stride, as PlanRow defers), sure of this many; PlanRow may shorten it.
+  int deferred_to = 0;
 };
 
-// The oldest waiting request, `left_us` before its deadline, wants `full_steps` steps; beginning
+// The oldest waiting request, `left_us` before its deadline, wants `full_steps` steps (its full
+// schedule: as many timesteps as steps); beginning
 // a row costs `begin_us`; one iteration costs `iter_now_us` with the rows in flight and
 // `iter_joined_us` with it joined; `in_flight` is the Tolerance of the rows in flight.
 AdmitDecision DecideAdmit(double left_us, int full_steps, double begin_us, double iter_now_us,

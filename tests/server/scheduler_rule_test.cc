@@ -48,6 +48,7 @@ TEST(PlanRow, KeepsEveryStepThatFitsAndShortensOnlyARowPredictedToMiss) {
   RuleParams p;
   p.safety = 1.1;
   p.reserve_us = 500;
+  p.late_stride = 1;  // shorten at the first boundary that predicts a miss
   // 60 x 100 x 1.1 + 500 = 7100 us <= 8000: untouched.
   EXPECT_EQ(PlanRow(8000, 60, 100, p), 60);
   EXPECT_EQ(PlanRow(7101, 60, 100, p), 60);
@@ -57,8 +58,46 @@ TEST(PlanRow, KeepsEveryStepThatFitsAndShortensOnlyARowPredictedToMiss) {
   // Past its deadline already: one step, answered as soon as possible.
   EXPECT_EQ(PlanRow(-100, 60, 100, p), 1);
   EXPECT_EQ(PlanRow(100, 1, 100, p), 1);
+  EXPECT_EQ(FitSteps(5000, 60, 100, p), 40);
   p.degrade = false;
   EXPECT_EQ(PlanRow(5000, 60, 100, p), 60);
+}
+
+TEST(PlanRow, DefersShorteningWhileItCostsNoStepAndTheStrideStaysWithinBound) {
+  RuleParams p;
+  p.safety = 1.1;
+  p.reserve_us = 500;
+  p.late_stride = 2;
+  // 59 of 60 steps fit: deferring leaves 58 for the 59 timesteps after the next iteration.
+  EXPECT_EQ(FitSteps(7000, 60, 100, p), 59);
+  EXPECT_EQ(PlanRow(7000, 60, 100, p), 60);
+  // 40 fit: the next boundary could give 39 steps to 59 timesteps, stride 1.51 <= 2: defer.
+  EXPECT_EQ(PlanRow(5000, 60, 100, p), 60);
+  // 25 fit ((3300 - 500) / 110): 59 timesteps over 24 steps would be a stride of 2.46: now.
+  EXPECT_EQ(PlanRow(3300, 60, 100, p), 25);
+  // A row already shortened (a DDIM schedule) is shortened again at once.
+  EXPECT_EQ(PlanRow(5000, 50, 100, p, /*full_schedule=*/false), 40);
+  // One step left to fit: nothing to defer to.
+  EXPECT_EQ(PlanRow(700, 3, 100, p), 1);
+  // Deferring, step by step, with iterations 10 % faster than predicted (the safety factor):
+  // a row predicted to miss by 3 steps at the start finishes all 60 in time.
+  double left = 60 * 110 + 500 - 2.5 * 110;  // 57 of 60 steps fit at the first boundary
+  int remaining = 60;
+  bool shortened = false;
+  while (remaining > 0) {
+    const int keep = PlanRow(left, remaining, 100, p);
+    if (keep < remaining) {
+      shortened = true;
+      remaining = keep;
+    }
+    left -= 100;
+    --remaining;
+  }
+  EXPECT_FALSE(shortened);
+  EXPECT_GE(left, 0);
+  // The same row under the rule before is shortened at the first boundary.
+  p.late_stride = 1;
+  EXPECT_EQ(PlanRow(60 * 110 + 500 - 2.5 * 110, 60, 100, p), 57);
 }
 
 TEST(DecideAdmit, JoinsWaitsShortensOrRefusesByTheStatedRule) {
@@ -87,6 +126,21 @@ TEST(DecideAdmit, JoinsWaitsShortensOrRefusesByTheStatedRule) {
   d = DecideAdmit(3000, 60, 50, 100, 100, none, p);
   EXPECT_EQ(d.what, Admission::kJoinShortened);
   EXPECT_EQ(d.steps, 24);  // (3000 - 50 - 500) / 100
+  // 54 of its 60 steps fit (6000 - 50 - 500 = 5450 us): it joins on its full schedule, sure of
+  // 54 (shortening it at a later boundary costs no step, stride 59 / 53 <= late_stride 2) ...
+  d = DecideAdmit(6000, 60, 50, 100, 100, none, p);
+  EXPECT_EQ(d.what, Admission::kJoin);
+  EXPECT_EQ(d.steps, 60);
+  EXPECT_EQ(d.deferred_to, 54);
+  // ... and under the rule before (late_stride 1) it joins shortened to those 54.
+  {
+    RuleParams eager = p;
+    eager.late_stride = 1;
+    d = DecideAdmit(6000, 60, 50, 100, 100, none, eager);
+    EXPECT_EQ(d.what, Admission::kJoinShortened);
+    EXPECT_EQ(d.steps, 54);
+    EXPECT_EQ(d.deferred_to, 0);
+  }
   // Not even min_steps (2) fit, reserve or not: refused now rather than answered late.
   d = DecideAdmit(240, 60, 50, 100, 100, none, p);
   EXPECT_EQ(d.what, Admission::kRefuse);
@@ -108,11 +162,12 @@ struct SimResult {
 };
 
 SimResult Simulate(int robots, double a, double beta, int max_batch, double seconds,
-                   int stall_every = 0, double stall_us = 0) {
+                   int stall_every = 0, double stall_us = 0, double late_stride = 2.0) {
   const double deadline_us = 8000, period_us = 20000, begin_us = 30;
   RuleParams p;  // the defaults of proto/server.proto
   p.safety = 1.1;
   p.reserve_us = 500;
+  p.late_stride = late_stride;
   IterationCost cost;
   cost.Reset(Linear(max_batch, a, beta));
   struct Row {
@@ -138,8 +193,12 @@ SimResult Simulate(int robots, double a, double beta, int max_batch, double seco
       now = *std::min_element(next_send.begin(), next_send.end());
       continue;
     }
-    Tolerance tol(p);
-    for (const Row& r : rows) tol.Add(r.deadline - now, r.remaining);
+    Tolerance tol(p);  // as server/scheduler.cc: deferred rows count with the steps that fit
+    const double iter_now = cost.IterationUs(std::max(static_cast<int>(rows.size()), 1));
+    for (const Row& r : rows)
+      tol.Add(r.deadline - now, p.late_stride > 1
+                                    ? FitSteps(r.deadline - now, r.remaining, iter_now, p)
+                                    : r.remaining);
     int begun = 0;
     while (static_cast<int>(rows.size()) < max_batch && !queue.empty()) {
       const double rec = queue.front();
@@ -153,13 +212,13 @@ SimResult Simulate(int robots, double a, double beta, int max_batch, double seco
         continue;
       }
       rows.push_back({rec, rec + deadline_us, d.steps, d.what == Admission::kJoinShortened});
-      tol.Add(rec + deadline_us - now, d.steps);
+      tol.Add(rec + deadline_us - now, d.deferred_to > 0 ? d.deferred_to : d.steps);
       ++begun;
     }
     if (rows.empty()) continue;
     const double iter = cost.IterationUs(static_cast<int>(rows.size()));
     for (Row& r : rows) {
-      const int keep = PlanRow(r.deadline - now, r.remaining, iter, p);
+      const int keep = PlanRow(r.deadline - now, r.remaining, iter, p, !r.degraded);
       if (keep < r.remaining) r.remaining = keep, r.degraded = true;
     }
     const int b = static_cast<int>(rows.size());
@@ -216,6 +275,31 @@ TEST(SchedulerRuleSimulation, OverloadDegradesOrRefusesButNeverAnswersLate) {
   EXPECT_EQ(r.late, 0);
   EXPECT_LE(r.max_latency_us, 8000);
   EXPECT_EQ(r.ok + r.degraded + r.refused + r.unanswered, r.requests);
+}
+
+TEST(SchedulerRuleSimulation, DeferringShortensNoRowTheCautiousPredictionGaveUpOnNeedlessly) {
+  // 50 robots = 80 % of the roofline: a full reply takes about 6.7 ms here, which the cautious
+  // prediction (x 1.1 + 0.5 ms reserve) calls a miss of the 8 ms deadline. Shortened at the
+  // first boundary that predicts a miss (late_stride 1, the rule before), most replies are
+  // degraded; deferred (late_stride 2, the default), they all finish whole and in time.
+  const SimResult eager = Simulate(50, 20, 5, 64, 2.0, 0, 0, 1.0);
+  const SimResult lazy = Simulate(50, 20, 5, 64, 2.0, 0, 0, 2.0);
+  ASSERT_GT(eager.requests, 4900);
+  EXPECT_GT(eager.degraded, eager.requests / 2);
+  EXPECT_EQ(eager.late, 0);
+  EXPECT_EQ(lazy.degraded, 0);
+  EXPECT_EQ(lazy.late, 0);
+  EXPECT_EQ(lazy.refused, 0);
+  EXPECT_EQ(lazy.ok + lazy.unanswered, lazy.requests);
+  // With a 2 ms stall every 500 iterations at 44 robots (70 %), the rule before degrades about
+  // one reply in nine (every row caught by a stall, and the ones queued behind it); deferring
+  // leaves fewer than one in a hundred, none late.
+  const SimResult eager_s = Simulate(44, 20, 5, 64, 2.0, 500, 2000, 1.0);
+  const SimResult lazy_s = Simulate(44, 20, 5, 64, 2.0, 500, 2000, 2.0);
+  EXPECT_GT(eager_s.degraded, eager_s.requests / 20);
+  EXPECT_LT(lazy_s.degraded, lazy_s.requests / 100);
+  EXPECT_LT(lazy_s.degraded * 5, eager_s.degraded);
+  EXPECT_EQ(lazy_s.late, 0);
 }
 
 }  // namespace

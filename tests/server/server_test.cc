@@ -4,6 +4,8 @@
 // suite is fast. Hostile peers: server_hardening_test.cc; TLS: server_tls_test.cc.
 #include "tests/server/server_fixture.h"
 
+#include <cmath>
+
 namespace morphd::server {
 namespace {
 
@@ -644,6 +646,16 @@ TEST_F(ServerTest, BadConfigIsRefusedWithTheFieldName) {
     ADD_FAILURE() << "accepted drain_timeout_ms -1";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("drain_timeout_ms"), std::string::npos);
+  }
+  for (double stride : {0.5, 61.0, std::nan("")}) {
+    cfg = TestConfig();
+    cfg.mutable_scheduler()->set_late_shortening_stride(stride);
+    try {
+      Server s(cfg, RandomPolicy(1));
+      ADD_FAILURE() << "accepted late_shortening_stride " << stride;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("scheduler.late_shortening_stride"), std::string::npos);
+    }
   }
 }
 
