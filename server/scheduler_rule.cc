@@ -62,13 +62,17 @@ int FitSteps(double left_us, int remaining, double iter_us, const RuleParams& p)
   return static_cast<int>(std::clamp(fit, 1.0, static_cast<double>(remaining)));
 }
 
+bool ShorteningCanWait(int remaining, int fit, const RuleParams& p) {
+  // The next boundary comes after about iter x safety, and then fit - 1 steps still fit, so the
+  // row loses no step by waiting; it may even finish whole.
+  return fit >= 2 && remaining - 1 <= p.late_stride * (fit - 1);
+}
+
 int PlanRow(double left_us, int remaining, double iter_us, const RuleParams& p,
             bool full_schedule) {
   const int fit = FitSteps(left_us, remaining, iter_us, p);
   if (fit >= remaining) return remaining;
-  // Deferring one iteration: the next boundary comes after about iter_us x safety, and then
-  // fit - 1 steps still fit, so the row loses no step by waiting; it may even finish whole.
-  if (full_schedule && fit >= 2 && remaining - 1 <= p.late_stride * (fit - 1)) return remaining;
+  if (full_schedule && ShorteningCanWait(remaining, fit, p)) return remaining;
   return fit;
 }
 
@@ -95,9 +99,10 @@ AdmitDecision DecideAdmit(double left_us, int full_steps, double begin_us, doubl
   const double fit = std::floor((left_us - begin_us - p.reserve_us) / per);
   const int steps = static_cast<int>(
       std::clamp(fit, static_cast<double>(p.min_steps), static_cast<double>(full_steps)));
-  // As PlanRow: join on the full schedule while shortening it at a later boundary costs no step
-  // and keeps the stride within late_stride (the prediction is cautious; it may finish whole).
-  if (fit >= 2 && full_steps - 1 <= p.late_stride * (fit - 1))
+  // As PlanRow: join on the full schedule while its shortening can wait (the prediction is
+  // cautious; it may finish whole).
+  // (fit < full_steps here: the full steps did not fit.)
+  if (ShorteningCanWait(full_steps, static_cast<int>(std::max(fit, 0.0)), p))
     return {Admission::kJoin, full_steps, steps};
   return {Admission::kJoinShortened, steps};
 }

@@ -76,12 +76,16 @@ struct RuleParams {
 // else the most that fit, at least 1. left_us: time to its deadline.
 int FitSteps(double left_us, int remaining, double iter_us, const RuleParams& p);
 
+// Whether a row on its full schedule with `remaining` steps (= timesteps) left, of which only
+// `fit` fit (FitSteps), can wait for a later boundary to be shortened: one more iteration at the
+// predicted cost still leaves fit - 1 steps for its remaining - 1 timesteps (fit >= 2), at a
+// DDIM stride (remaining - 1) / (fit - 1) <= late_stride. PlanRow and DecideAdmit both use it.
+bool ShorteningCanWait(int remaining, int fit, const RuleParams& p);
+
 // Steps a row in flight keeps at this boundary; fewer than `remaining` = shorten it now to that
 // many (DDIM over its timesteps left; answered DEGRADED). A row on its full schedule
-// (`full_schedule`: not shortened before, so `remaining` = its timesteps left) whose FitSteps F
-// falls short is left alone while deferring is free and mild: one more iteration at the
-// predicted cost still leaves F - 1 steps for the R - 1 timesteps after it (F >= 2), at a stride
-// (R - 1) / (F - 1) <= late_stride. Otherwise it is shortened to F now.
+// (`full_schedule`: not shortened before, so `remaining` = its timesteps left) whose FitSteps
+// falls short is left alone while ShorteningCanWait; otherwise it is shortened to FitSteps now.
 int PlanRow(double left_us, int remaining, double iter_us, const RuleParams& p,
             bool full_schedule = true);
 
