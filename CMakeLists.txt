@@ -12,6 +12,16 @@ option(MORPHD_BUILD_TESTS "Build the unit and end-to-end tests" ${_morphd_top_le
 option(MORPHD_WERROR "Treat compiler warnings as errors" OFF)
 set(MORPHD_SANITIZE "" CACHE STRING "Sanitizer build: '' (none), 'address' (address+undefined) or 'thread'")
 set_property(CACHE MORPHD_SANITIZE PROPERTY STRINGS "" address thread)
+# The observation layout every target is built for (proto/observation.h): 2 is what the shipped
+# models use; 3 adds the trunk-velocity estimate to each history step (issue 13), for collecting
+# and training its models (models/policies/make_policies_layout3.sh) until they ship. One value
+# for the whole tree: a model, a dataset and a session all carry the layout and refuse another.
+set(MORPHD_OBS_LAYOUT 2 CACHE STRING "Observation layout version: 2 (shipped) or 3 (trunk-velocity estimate)")
+set_property(CACHE MORPHD_OBS_LAYOUT PROPERTY STRINGS 2 3)
+if(NOT MORPHD_OBS_LAYOUT MATCHES "^[23]$")
+  message(FATAL_ERROR "MORPHD_OBS_LAYOUT must be 2 or 3, not '${MORPHD_OBS_LAYOUT}'")
+endif()
+add_compile_definitions(MORPHD_OBS_LAYOUT=${MORPHD_OBS_LAYOUT})
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)

@@ -21,7 +21,8 @@ morphd_library(safety THIN
 # server, the 50 Hz daemon loop.
 morphd_library(robot_client THIN
   SOURCES stoch5_wire.cc udp_socket.cc udp_link.cc discovery.cc session.cc robot_daemon.cc probe.cc
-  DEPS morphd::robot_wire morphd::safety morphd::proto morphd::tls Threads::Threads)
+  DEPS morphd::robot_wire morphd::safety morphd::leg_kinematics morphd::proto morphd::tls
+       Threads::Threads)
 
 # The daemon: `morphd-robot --config deploy/go1.txtpb`.
 morphd_executable(morphd-robot THIN

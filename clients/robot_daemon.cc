@@ -12,12 +12,19 @@
 
 namespace morphd::clients {
 
-obs::Measurement ToMeasurement(const RobotState& state) {
+obs::Measurement ToMeasurement(const RobotState& state, kin::TrunkVelocityEstimator& velocity,
+                               double foot_force_newtons_per_unit) {
   obs::Measurement m;
   for (int i = 0; i < 4; ++i) m.quaternion[i] = state.quaternion[i];
   for (int i = 0; i < 3; ++i) m.gyro[i] = state.gyro[i];
   m.q = state.q;
   m.dq = state.dq;
+  std::array<double, kNumLegs> load;
+  for (int leg = 0; leg < kNumLegs; ++leg)
+    load[leg] = state.foot_force[leg] * foot_force_newtons_per_unit;
+  const Eigen::Vector3d& v =
+      velocity.Update(m.q, m.dq, Eigen::Vector3d(m.gyro[0], m.gyro[1], m.gyro[2]), load);
+  m.lin_vel = {v.x(), v.y(), v.z()};
   return m;
 }
 
@@ -28,11 +35,15 @@ RobotDaemon::RobotDaemon(const proto::RobotDaemonConfig& config,
       robot_(robot),
       backend_(backend),
       session_(session),
-      safety_(config.safety(), robot) {
+      safety_(config.safety(), robot),
+      velocity_(robot) {
   if (!(config.control_hz() > 0 && config.control_hz() <= 1000))
     throw ConfigError("control_hz must be in (0, 1000]");
   const auto gait = GaitFromName(config.gait());
   if (!gait) throw ConfigError("gait must be trot, pronk, bound or pace, got '" + config.gait() + "'");
+  if (const double s = config.link().foot_force_newtons_per_unit(); !(std::isfinite(s) && s > 0))
+    throw ConfigError("link.foot_force_newtons_per_unit must be finite and > 0, got " +
+                      std::to_string(s));
   input_.profile = ProfileVector(robot.profile());
   input_.command = {static_cast<float>(config.vx()), static_cast<float>(config.vy()),
                     static_cast<float>(config.wz())};
@@ -97,7 +108,8 @@ void RobotDaemon::Tick(double answer_deadline_s, double safety_now_s) {
   in.roll = state_.rpy[0];
   in.pitch = state_.rpy[1];
   if (have) {
-    step_ = obs::MeasureStep(ToMeasurement(state_), default_);
+    step_ = obs::MeasureStep(
+        ToMeasurement(state_, velocity_, config_.link().foot_force_newtons_per_unit()), default_);
     history_.Push(step_);
     history_.Write(input_.history);
   }

@@ -14,13 +14,18 @@
 #include "clients/safety.h"
 #include "clients/session.h"
 #include "proto/client.pb.h"
+#include "proto/leg_kinematics.h"
 #include "proto/observation.h"
 
 namespace morphd::clients {
 
 // What the robot's state packet says, as the observation step wants it (proto/observation.h
 // MeasureStep turns it into the policy's numbers, the same function the simulator uses).
-obs::Measurement ToMeasurement(const RobotState& state);
+// Also advances `velocity` (the robot's trunk-velocity estimate, proto/leg_kinematics.h) by this
+// state, its feet's loads the state's foot force times `foot_force_newtons_per_unit`
+// (link.foot_force_newtons_per_unit), and puts the estimate in the measurement.
+obs::Measurement ToMeasurement(const RobotState& state, kin::TrunkVelocityEstimator& velocity,
+                               double foot_force_newtons_per_unit);
 
 class RobotDaemon {
  public:
@@ -73,6 +78,7 @@ class RobotDaemon {
   uint64_t ticks_ = 0;
   double max_overrun_s_ = 0;
   bool asked_ = false;
+  kin::TrunkVelocityEstimator velocity_;  // the observation's estimate (layout 3)
   obs::StepState step_;
   RobotState state_;
 };

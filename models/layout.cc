@@ -51,11 +51,16 @@ int64_t Layout::begin_macs() const {
 }
 
 proto::ModelArchitecture StampLayout(proto::ModelArchitecture arch) {
-  arch.set_layout_version(arch.layout_version());
+  // Unset: this build's layout (the proto defaults are layout 2's).
+  if (!arch.has_layout_version()) arch.set_layout_version(obs::kLayoutVersion);
+  if (!arch.has_step_dim()) arch.set_step_dim(obs::kStepDim);
   return arch;
 }
 
-Layout MakeLayout(const proto::ModelArchitecture& a) {
+Layout MakeLayout(const proto::ModelArchitecture& arch) {
+  // An architecture made in code leaves the layout fields unset: this build's (a file's are
+  // always written: ValidateModelFile).
+  const proto::ModelArchitecture a = StampLayout(arch);
   if (std::string err = ValidateArchitecture(a); !err.empty()) throw ModelFileError(err);
   Layout L;
   L.diffusion = a.diffusion();

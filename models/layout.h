@@ -61,9 +61,10 @@ std::string ValidateArchitecture(const proto::ModelArchitecture& arch);
 // Throws ModelFileError when ValidateArchitecture fails.
 Layout MakeLayout(const proto::ModelArchitecture& arch);
 
-// `arch` with its layout_version written explicitly (a model file without one is from before
-// observation layout 2 and is refused by ValidateModelFile). The trainer and
-// ModelFileFromParams stamp every architecture they write.
+// `arch` with its layout_version and step_dim written explicitly, this build's observation
+// layout where they are unset (a model file without a layout_version is from before observation
+// layout 2 and is refused by ValidateModelFile). The trainer and ModelFileFromParams stamp every
+// architecture they write.
 proto::ModelArchitecture StampLayout(proto::ModelArchitecture arch);
 // PyTorch-style initialisation: U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for Linear weights and
 // biases, U(-1/sqrt(H), 1/sqrt(H)) for the GRU. `params` has layout.total floats.

@@ -17,6 +17,10 @@ protobuf_generate(TARGET morphd_proto LANGUAGE cpp
 # Generated code is not ours to warn about.
 set_source_files_properties(${MORPHD_PROTO_SOURCES} PROPERTIES COMPILE_OPTIONS "-w")
 
+# Analytic leg kinematics and the trunk-velocity estimate of observation layout 3 (the
+# simulator, the experts and the robot daemons share it).
+morphd_library(leg_kinematics THIN SOURCES leg_kinematics.cc DEPS morphd::proto Eigen3::Eigen)
+
 # TLS 1.3 for the control plane: fleet certificates, contexts, the robot-side channel (tls.h).
 morphd_library(tls THIN SOURCES tls.cc DEPS morphd::proto OpenSSL::SSL OpenSSL::Crypto)
 

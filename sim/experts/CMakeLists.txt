@@ -1,9 +1,9 @@
 # The model-based expert gait controllers and the dataset collector (`morphd collect`).
-# expert_model: pure leg kinematics and the gait clock; experts: the controller on the World;
+# expert_model: the gait clock (with proto/leg_kinematics); experts: the controller on the World;
 # collector: parallel expert episodes into a dataset file, and the `collect` verb.
 morphd_library(expert_model
-  SOURCES leg_kinematics.cc gait_clock.cc
-  DEPS morphd::proto Eigen3::Eigen
+  SOURCES gait_clock.cc
+  DEPS morphd::leg_kinematics morphd::proto Eigen3::Eigen
 )
 morphd_library(experts
   SOURCES expert_controller.cc

@@ -184,7 +184,7 @@ void ExpertController::Reset(const sim::EpisodeConfig& config, const sim::Sensor
   robot_ = config.robot;
   slope_ = config.slope_deg * M_PI / 180.0;
   dt_ = config.options.control_dt;
-  legs_ = LegGeometries(robot_);
+  legs_ = kin::LegGeometries(robot_);
   leg_length_ = legs_[0].thigh + legs_[0].shank;
   const auto& p = robot_.profile();
   mass_ = p.base_mass() + kNumLegs * (p.abduction_mass() + p.thigh_mass() + p.shank_mass() +
@@ -199,14 +199,14 @@ void ExpertController::Reset(const sim::EpisodeConfig& config, const sim::Sensor
   double depth = 0;
   for (int leg = 0; leg < kNumLegs; ++leg) {
     const Eigen::Vector3d q(q_default_[3 * leg], q_default_[3 * leg + 1], q_default_[3 * leg + 2]);
-    depth += -LegForward(legs_[leg], q).z() / kNumLegs;
+    depth += -kin::LegForward(legs_[leg], q).z() / kNumLegs;
   }
   height_ = depth;
   for (int leg = 0; leg < kNumLegs; ++leg) {
-    const LegGeometry& g = legs_[leg];
+    const kin::LegGeometry& g = legs_[leg];
     nominal_[leg] = Eigen::Vector3d(g.hip.x(), g.hip.y() + g.side * g.abduction, g.hip.z() - height_);
     const Eigen::Vector3d q(first.q[3 * leg], first.q[3 * leg + 1], first.q[3 * leg + 2]);
-    target_[leg] = LegForward(g, q);
+    target_[leg] = kin::LegForward(g, q);
     liftoff_[leg] = target_[leg];
     in_stance_[leg] = true;
   }
@@ -366,13 +366,13 @@ Eigen::Vector3d ExpertController::LegJoints(int leg, const Tick& f) const {
   }
   // Inverse kinematics (in the trunk frame of the desired attitude: pitched by pitch_offset
   // from the terrain) and the weight feed-forward.
-  const IkResult ik = LegInverse(legs_[leg], f.pitch_rot.transpose() * p_plan);
+  const kin::IkResult ik = kin::LegInverse(legs_[leg], f.pitch_rot.transpose() * p_plan);
   Eigen::Vector3d q = ik.q;
   if (ph.stance && config_.weight_feedforward() && f.n_stance > 0) {
     // Fade the load in and out over the first and last 10 % of the stance.
     const double fade = std::clamp(std::min(ph.progress, 1.0 - ph.progress) / 0.1, 0.0, 1.0);
     const Eigen::Vector3d force = f.pitch_rot.transpose() * f.grf_total * (fade / f.n_stance);
-    const Eigen::Vector3d tau = -LegJacobian(legs_[leg], q).transpose() * force;
+    const Eigen::Vector3d tau = -kin::LegJacobian(legs_[leg], q).transpose() * force;
     for (int k = 0; k < 3; ++k) q[k] += tau[k] / (kp_[3 * leg + k] * P.kp_scale());
   }
   return q;
@@ -384,7 +384,7 @@ void ExpertController::Trace(const sim::SensorReading& r, const Tick& f) const {
                f.wz_meas);
   for (int leg = 0; leg < kNumLegs; ++leg) {
     const Eigen::Vector3d q(r.q[3 * leg], r.q[3 * leg + 1], r.q[3 * leg + 2]);
-    const Eigen::Vector3d act = LegForward(legs_[leg], q);
+    const Eigen::Vector3d act = kin::LegForward(legs_[leg], q);
     std::fprintf(stderr, " %c%c z %+.3f/%+.3f x %+.3f/%+.3f", f.phases[leg].stance ? 'S' : 's',
                  r.foot_contact[leg] ? 'C' : '.', target_[leg].z(), act.z(), target_[leg].x(),
                  act.x());

@@ -23,7 +23,7 @@
 #include "proto/expert.pb.h"
 #include "sim/eval/controller.h"
 #include "sim/experts/gait_clock.h"
-#include "sim/experts/leg_kinematics.h"
+#include "proto/leg_kinematics.h"
 
 namespace morphd::experts {
 
@@ -73,7 +73,7 @@ class ExpertController : public eval::Controller {
   double leg_length_ = 0;            // m, thigh + shank
   double mass_ = 0;                  // kg, whole robot
   double height_ = 0;                // m, nominal foot-centre depth below the trunk origin
-  std::array<LegGeometry, kNumLegs> legs_;
+  std::array<kin::LegGeometry, kNumLegs> legs_;
   JointArray q_default_{}, lower_{}, upper_{}, kp_{}, kd_{};
   std::array<Eigen::Vector3d, kNumLegs> nominal_;  // (3) m, trunk frame, before slope shift
   std::array<Eigen::Vector3d, kNumLegs> target_;   // (3) m, trunk frame, current foot targets

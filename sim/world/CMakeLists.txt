@@ -12,7 +12,7 @@ target_compile_options(morphd_sim_model PRIVATE -UNDEBUG)
 
 morphd_library(sim_world
   SOURCES world.cc motions.cc png.cc render.cc realtime_runner.cc
-  DEPS morphd::proto Eigen3::Eigen
+  DEPS morphd::proto morphd::leg_kinematics Eigen3::Eigen
   PRIVATE_DEPS morphd::sim_model PNG::PNG
 )
 target_compile_definitions(morphd_sim_world PRIVATE MORPHD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

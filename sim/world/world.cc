@@ -170,6 +170,7 @@ SensorReading World::Reset(const EpisodeConfig& config) {
   act.friction = dr_.joint_friction;
   const double c = DissipationForRestitution(dr_.restitution, config.options.max_dissipation);
   sys_ = std::make_unique<RobotSystem>(config.robot, dr_, config.options, act, normal_, c);
+  velocity_.emplace(config.robot);
   rng_state_ = config.seed ^ 0x5851F42D4C957F2Dull;
   pushes_.clear();
   next_push_ = dr_.push_interval;
@@ -276,23 +277,29 @@ void World::FillReading() {
   r.base_height = normal_.dot(r.base_pos_world);
   r.q = b.q;
   r.qd = b.qd;
-  // The observation step, by the function the robot daemon uses (proto/observation.h).
-  obs::Measurement m;
-  m.quaternion = {r.base_quat.w(), r.base_quat.x(), r.base_quat.y(), r.base_quat.z()};
-  m.gyro = {r.base_ang_vel_body.x(), r.base_ang_vel_body.y(), r.base_ang_vel_body.z()};
-  m.q = r.q;
-  m.dq = r.qd;
-  r.step = obs::MeasureStep(m, q_default_);
   r.tau = sys_->MotorTorque();
   const auto contacts = sys_->Contacts();
   const auto& spheres = sys_->spheres();
+  std::array<double, kNumLegs> foot_load{};
   for (size_t i = 0; i < spheres.size(); ++i) {
     if (spheres[i].kind != ContactSphere::kFoot) continue;
     const int leg = spheres[i].leg;
     r.foot_contact[leg] = contacts[i].active && contacts[i].normal_force > 0;
     r.foot_force_world[leg] = contacts[i].force;
     r.foot_pos_world[leg] = contacts[i].centre;
+    // What a foot-force sensor reports (and the sim bridge relays to the daemons): |F|, N.
+    foot_load[leg] = contacts[i].force.norm();
   }
+  // The observation step, by the functions the robot daemon uses (proto/observation.h and the
+  // velocity estimate of proto/leg_kinematics.h, on the gyro and the feet's loads).
+  obs::Measurement m;
+  m.quaternion = {r.base_quat.w(), r.base_quat.x(), r.base_quat.y(), r.base_quat.z()};
+  m.gyro = {r.base_ang_vel_body.x(), r.base_ang_vel_body.y(), r.base_ang_vel_body.z()};
+  m.q = r.q;
+  m.dq = r.qd;
+  const Eigen::Vector3d& v = velocity_->Update(r.q, r.qd, r.base_ang_vel_body, foot_load);
+  m.lin_vel = {v.x(), v.y(), v.z()};
+  r.step = obs::MeasureStep(m, q_default_);
   // Fall detection (sticky for the episode: the first reason stays).
   if (!r.fallen) {
     const double tilt = std::acos(std::clamp(normal_.dot(R.col(2)), -1.0, 1.0));

@@ -27,10 +27,12 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "proto/joints.h"
+#include "proto/leg_kinematics.h"
 #include "proto/observation.h"
 #include "proto/robot.h"
 #include "proto/robot.pb.h"
@@ -50,7 +52,7 @@ struct EpisodeConfig {
 
 struct SensorReading {             // at one control tick (50 Hz)
   double time = 0;                 // s since reset
-  obs::StepState step;             // projected gravity (trunk), joint vel, joint pos - default
+  obs::StepState step;             // projected gravity (trunk), gyro, velocity estimate, joint vel, joint pos - default
   JointArray q{}, qd{};            // absolute joint angles (rad) and velocities (rad/s)
   JointArray tau{};                // applied motor torque (N m) at the last physics step
   Eigen::Vector3d base_pos_world = Eigen::Vector3d::Zero();  // m, trunk origin
@@ -130,6 +132,7 @@ class World {                      // one simulated robot on one terrain; not th
   JointArray lower_{}, upper_{};
   Eigen::Vector3d normal_ = Eigen::Vector3d::UnitZ();  // (3) terrain normal, world
   std::unique_ptr<RobotSystem> sys_;
+  std::optional<kin::TrunkVelocityEstimator> velocity_;  // the observation's estimate (layout 3)
   SensorReading reading_;
   uint64_t rng_state_ = 0;          // push directions and timing, seeded per episode
   double next_push_ = 0, push_end_ = 0;

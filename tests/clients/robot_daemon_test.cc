@@ -27,10 +27,36 @@ TEST_F(RobotDaemonTest, TheStatePacketBecomesTheMeasurementOfTheObservationStep)
     st.q[j] = 0.1 * j;
     st.dq[j] = -0.2 * j;
   }
-  const obs::Measurement m = ToMeasurement(st);
+  st.gyro = {0.1f, -0.2f, 0.3f};
+  const auto desc = testing::Go1Description();
+  kin::TrunkVelocityEstimator velocity(desc);
+  const obs::Measurement m = ToMeasurement(st, velocity, 1.0);
   EXPECT_EQ(m.quaternion, (std::array<double, 4>{0.5, 0.5, -0.5, 0.5}));
   EXPECT_EQ(m.q, st.q);
   EXPECT_EQ(m.dq, st.dq);
+  EXPECT_EQ(m.gyro, (std::array<double, 3>{0.1f, -0.2f, 0.3f}));
+  // No foot force: no foot is loaded, the estimate holds its start (zero).
+  EXPECT_EQ(m.lin_vel, (std::array<double, 3>{0, 0, 0}));
+  EXPECT_EQ(velocity.feet(), 0);
+}
+
+// The foot-force sensors' scale (link.foot_force_newtons_per_unit) decides which feet the
+// velocity estimate reads: the same raw readings load no foot at 1 N a unit and all four at 10.
+TEST_F(RobotDaemonTest, TheFootForceScaleDecidesWhichFeetTheVelocityEstimateReads) {
+  const auto desc = testing::Go1Description();
+  kin::TrunkVelocityEstimator velocity(desc);
+  RobotState st;
+  for (int j = 0; j < kNumJoints; ++j) {
+    st.q[j] = DefaultJointAngles(desc)[j];
+    st.dq[j] = 0.5;
+  }
+  const float raw = static_cast<float>(0.5 * velocity.load_threshold_n());
+  st.foot_force = {raw, raw, raw, raw};
+  ToMeasurement(st, velocity, 1.0);
+  EXPECT_EQ(velocity.feet(), 0);
+  const obs::Measurement m = ToMeasurement(st, velocity, 10.0);
+  EXPECT_EQ(velocity.feet(), 4);
+  EXPECT_GT(std::abs(m.lin_vel[0]) + std::abs(m.lin_vel[2]), 0.01);
 }
 
 proto::RobotDaemonConfig DaemonConfig(const KinematicGo1& robot, const FakeServer& server) {
@@ -49,6 +75,26 @@ proto::RobotDaemonConfig DaemonConfig(const KinematicGo1& robot, const FakeServe
   c.mutable_safety()->set_blend_s(0.3);
   c.set_status_every_s(0);
   return c;
+}
+
+TEST_F(RobotDaemonTest, ABadFootForceScaleIsRefusedWithTheFieldName) {
+  KinematicGo1 robot;
+  FakeServer server;
+  server.Start();  // gives the session config its port; nothing connects
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    auto cfg = DaemonConfig(robot, server);
+    cfg.mutable_link()->set_foot_force_newtons_per_unit(bad);
+    const auto desc = testing::Go1Description();
+    UdpLinkBackend backend(cfg.link(), MakeCodec("go1", cfg.link()));
+    ClientSession session(cfg.session(), desc);
+    try {
+      RobotDaemon daemon(cfg, desc, &backend, &session);
+      ADD_FAILURE() << "accepted foot_force_newtons_per_unit " << bad;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("link.foot_force_newtons_per_unit"), std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 // The whole daemon over the real Go1 wire and the real session, once per LowState firmware

@@ -62,14 +62,47 @@ TEST_F(ObservationTest, GyroIsTheTrunkAngularVelocityAsMeasured) {
 }
 
 TEST_F(ObservationTest, LayoutIsThePapersWithTheTrunkRate) {
-  // Layout 2: gravity 3, trunk angular velocity 3, joint vel 12, joint pos 12, two actions.
-  EXPECT_EQ(kLayoutVersion, 2);
+  EXPECT_EQ(kLayoutVersion, MORPHD_OBS_LAYOUT);
   EXPECT_EQ(kAngVel, 3);
-  EXPECT_EQ(kJointVel, 6);
-  EXPECT_EQ(kStepDim, 3 + 3 + 12 + 12 + 24);
-  EXPECT_EQ(kHistoryDim, 4 * 54);
-  EXPECT_EQ(kLastAction, 30);
-  EXPECT_EQ(kPrevAction, 42);
+  if constexpr (kLayoutVersion == 2) {
+    // Layout 2: gravity 3, trunk angular velocity 3, joint vel 12, joint pos 12, two actions.
+    EXPECT_EQ(kJointVel, 6);
+    EXPECT_EQ(kStepDim, 3 + 3 + 12 + 12 + 24);
+    EXPECT_EQ(kHistoryDim, 4 * 54);
+    EXPECT_EQ(kLastAction, 30);
+    EXPECT_EQ(kPrevAction, 42);
+  } else {
+    // Layout 3: layout 2 with the trunk-velocity estimate after the angular velocity.
+    EXPECT_EQ(kLinVel, 6);
+    EXPECT_EQ(kJointVel, 9);
+    EXPECT_EQ(kStepDim, 3 + 3 + 3 + 12 + 12 + 24);
+    EXPECT_EQ(kHistoryDim, 4 * 57);
+    EXPECT_EQ(kLastAction, 33);
+    EXPECT_EQ(kPrevAction, 45);
+  }
+}
+
+// The velocity estimate is measured in every layout (the simulator and the daemons fill it) and
+// reaches the history from layout 3 on, at kLinVel; layout 2's history is unchanged by it.
+TEST_F(ObservationTest, TheVelocityEstimateIsInTheHistoryFromLayout3) {
+  std::array<double, kNumJoints> zero{};
+  Measurement m;
+  m.lin_vel = {0.5, -0.25, 0.125};
+  const StepState st = MeasureStep(m, zero);
+  EXPECT_EQ(st.lin_vel, (std::array<float, 3>{0.5f, -0.25f, 0.125f}));
+  HistoryBuilder with, without;
+  with.Reset(st);
+  without.Reset(MeasureStep(Measurement{}, zero));
+  std::array<float, kHistoryDim> a{}, b{};
+  with.Write(a);
+  without.Write(b);
+  if constexpr (kHasLinVel) {
+    for (int t = 0; t < kHistoryLength; ++t)
+      for (int i = 0; i < 3; ++i) EXPECT_EQ(a[t * kStepDim + kLinVel + i], st.lin_vel[i]) << t << " " << i;
+    EXPECT_NE(a, b);
+  } else {
+    EXPECT_EQ(a, b);
+  }
 }
 
 TEST_F(ObservationTest, HistoryRollsOldestFirstWithLastTwoActions) {

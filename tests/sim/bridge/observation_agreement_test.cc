@@ -37,8 +37,12 @@ TEST_P(ObservationAgreementTest, SimulatorAndDaemonSeeTheSameStep) {
     packet.q[j] = static_cast<float>(r.q[j]);
     packet.dq[j] = static_cast<float>(r.qd[j]);
   }
-  const obs::StepState daemon =
-      obs::MeasureStep(clients::ToMeasurement(packet), DefaultJointAngles(config.robot));
+  // The foot-force sensors in newtons (what sim/bridge relays; link.foot_force_newtons_per_unit 1).
+  for (int leg = 0; leg < kNumLegs; ++leg)
+    packet.foot_force[leg] = static_cast<float>(r.foot_force_world[leg].norm());
+  kin::TrunkVelocityEstimator velocity(config.robot);
+  const obs::StepState daemon = obs::MeasureStep(clients::ToMeasurement(packet, velocity, 1.0),
+                                                 DefaultJointAngles(config.robot));
   const obs::StepState& sim = r.step;
   EXPECT_GT(std::abs(sim.gravity[0]), 0.05f);  // the slope really tilts the trunk
   EXPECT_GT(std::abs(sim.ang_vel[0]) + std::abs(sim.ang_vel[1]) + std::abs(sim.ang_vel[2]), 1e-3f)
@@ -51,8 +55,13 @@ TEST_P(ObservationAgreementTest, SimulatorAndDaemonSeeTheSameStep) {
     EXPECT_NEAR(daemon.joint_pos_rel[j], sim.joint_pos_rel[j], 1e-6) << j;
     EXPECT_NEAR(daemon.joint_vel[j], sim.joint_vel[j], 1e-5 * (1 + std::abs(sim.joint_vel[j]))) << j;
   }
+  // The trunk-velocity estimate (layout 3): the same feet loaded, the same value.
+  EXPECT_GT(velocity.feet(), 0) << "the robot stands: its feet carry load";
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(daemon.lin_vel[i], sim.lin_vel[i], 1e-4 * (1 + std::abs(sim.lin_vel[i]))) << i;
   // With the packet's values as the exact state, the two are the same bytes.
-  obs::Measurement exact = clients::ToMeasurement(packet);
+  kin::TrunkVelocityEstimator velocity2(config.robot);
+  obs::Measurement exact = clients::ToMeasurement(packet, velocity2, 1.0);
   const auto def = DefaultJointAngles(config.robot);
   const obs::StepState again = obs::MeasureStep(exact, def);
   EXPECT_EQ(0, std::memcmp(&again, &daemon, sizeof(again)));

@@ -1,5 +1,5 @@
 morphd_test(expert_model_test
-  SOURCES leg_kinematics_test.cc gait_clock_test.cc
+  SOURCES gait_clock_test.cc
   DEPS morphd::expert_model GTest::gtest_main)
 # A few seconds of simulation in all: one short Go1 episode per test.
 morphd_test(expert_controller_test

@@ -105,18 +105,20 @@ TEST_F(ExpertControllerTest, GainEquivalentTargetsGiveTheScaledTorqueAtTheDescri
   }
 }
 
-// The kinematic velocity estimate (leg_kinematics.h) against the simulator's true trunk
-// velocity, under the expert walking at 0.5 m/s (no domain randomisation: deterministic), from
-// 1.5 s to 5 s: per tick, and averaged over the policy's 4-tick history. Measured (2026-12-18;
-// 4-tick rms, bias): Go1 trot 0.048, -0.036; Stoch 4 trot up 15 degrees 0.038, -0.008; Stoch 4
-// pace up 0.153, +0.033; Go1 bound 0.254, +0.164; Stoch 5 pronk 0.753, -0.490 (in flight no foot
-// is on the ground and the lowest feet's swing is read as trunk motion). Each case's bound is
-// its measured figure plus about a third, so a change that degrades the estimate fails.
-TEST_F(ExpertControllerTest, TrunkVelocityFromLegsTracksTheTrueVelocity) {
+// The observation's trunk-velocity estimate (proto/leg_kinematics.h TrunkVelocityEstimator on the
+// simulator's foot loads, in every SensorReading's step; layout 3 puts it in the history) against
+// the simulator's true trunk velocity, under the expert walking at 0.5 m/s (no domain
+// randomisation: deterministic), from 1.5 s to 5 s: per tick, and averaged over the policy's
+// 4-tick history. Measured (2026-12-18; 4-tick rms, bias): Go1 trot 0.016, +0.000; Stoch 4 trot
+// up 15 degrees 0.035, -0.001; Stoch 4 pace up 0.061, +0.029; Go1 bound 0.211, +0.106; Stoch 5
+// pronk 0.274, +0.177 (the estimate it replaced, the lowest feet taken as standing without a
+// contact signal: 0.048, 0.038, 0.153, 0.254, 0.753). Each case's bound is its measured figure
+// plus about a third, so a change that degrades the estimate fails.
+TEST_F(ExpertControllerTest, ObservationVelocityEstimateTracksTheTrueVelocity) {
   struct Case { const char* robot; Gait gait; double slope, bound; };
-  for (const Case& c : {Case{"go1", Gait::kTrot, 0, 0.065}, Case{"go1", Gait::kBound, 0, 0.34},
-                        Case{"stoch4", Gait::kTrot, 15, 0.05}, Case{"stoch4", Gait::kPace, 15, 0.2},
-                        Case{"stoch5", Gait::kPronk, 0, 1.0}}) {
+  for (const Case& c : {Case{"go1", Gait::kTrot, 0, 0.022}, Case{"go1", Gait::kBound, 0, 0.28},
+                        Case{"stoch4", Gait::kTrot, 15, 0.047}, Case{"stoch4", Gait::kPace, 15, 0.082},
+                        Case{"stoch5", Gait::kPronk, 0, 0.37}}) {
     sim::EpisodeConfig cfg;
     cfg.robot = sim::LoadRobot(c.robot);
     cfg.slope_deg = c.slope;
@@ -129,13 +131,12 @@ TEST_F(ExpertControllerTest, TrunkVelocityFromLegsTracksTheTrueVelocity) {
     cmd.velocity = {0.5f, 0.f, 0.f};
     cmd.gait = c.gait;
     cmd.theta = GaitTheta(c.gait);
-    const auto legs = LegGeometries(cfg.robot);
     std::vector<double> est, truth;
     for (int tick = 0; tick < 250; ++tick) {
       const sim::SensorReading r = world.reading();
       ASSERT_FALSE(r.fallen) << c.robot;
       if (tick >= 75) {
-        est.push_back(TrunkVelocityFromLegs(legs, r.q, r.qd, r.base_ang_vel_body).velocity.x());
+        est.push_back(r.step.lin_vel[0]);
         truth.push_back(r.base_lin_vel_body.x());
       }
       world.Step(expert.Act(r, obs::PolicyInput{}, cmd));

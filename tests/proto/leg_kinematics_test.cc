@@ -1,6 +1,9 @@
-#include "sim/experts/leg_kinematics.h"
+#include "proto/leg_kinematics.h"
 
 #include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 
 #include <cmath>
 #include <random>
@@ -8,7 +11,7 @@
 #include "proto/textproto.h"
 #include "tests/support/log_checked_test.h"
 
-namespace morphd::experts {
+namespace morphd::kin {
 namespace {
 
 using LegKinematicsTest = testing::LogCheckedTest;
@@ -110,5 +113,48 @@ TEST_F(LegKinematicsTest, UnreachableTargetsAreClampedToFiniteAngles) {
   EXPECT_NEAR(p.x(), 0.1881, 1e-6);
 }
 
+TEST_F(LegKinematicsTest, WeightCountsTheTrunkTheLinksAndTheFeet) {
+  proto::RobotDescription d = Go1Like();
+  EXPECT_NEAR(RobotWeightNewtons(d), 9.81 * (4.8 + 4 * (0.51 + 0.89 + 0.16)), 1e-9);
+  d.set_foot_mass(0.06);
+  EXPECT_NEAR(RobotWeightNewtons(d), 9.81 * (4.8 + 4 * (0.51 + 0.89 + 0.16 + 0.06)), 1e-9);
+  EXPECT_NEAR(TrunkVelocityEstimator(d).load_threshold_n(), kFootLoadFraction * RobotWeightNewtons(d),
+              1e-12);
+}
+
+// Feet at rest on the ground under a trunk moving at v and turning at w: each loaded foot's
+// joint velocities are those that keep it still, J dq = -(v + w x p). The estimate is v exactly,
+// from the loaded feet only; in flight it holds; Reset forgets it.
+TEST_F(LegKinematicsTest, EstimatorRecoversTheTrunkVelocityFromTheLoadedFeet) {
+  const proto::RobotDescription d = Go1Like();
+  const auto legs = LegGeometries(d);
+  TrunkVelocityEstimator est(d);
+  const Eigen::Vector3d v(0.4, -0.1, 0.05), w(0.2, -0.3, 0.5);
+  const Eigen::Vector3d ql(0.05, 0.8, -1.5);
+  JointArray q{}, dq{};
+  std::array<double, kNumLegs> load{};
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const Eigen::Vector3d p = LegForward(legs[leg], ql);
+    const Eigen::Vector3d dql = LegJacobian(legs[leg], ql).inverse() * (-(v + w.cross(p)));
+    const bool loaded = leg == 0 || leg == 3;  // a trot's diagonal stance: FL, RR
+    for (int k = 0; k < 3; ++k) {
+      q[3 * leg + k] = ql[k];
+      dq[3 * leg + k] = loaded ? dql[k] : 7.0 * (k + 1);  // swing legs: anything
+    }
+    load[leg] = loaded ? 30.0 : 0.9 * est.load_threshold_n();
+  }
+  EXPECT_LT((est.Update(q, dq, w, load) - v).norm(), 1e-9);
+  EXPECT_EQ(est.feet(), 2);
+  // Flight (no foot above the threshold, a NaN reading counts as none): the estimate holds.
+  std::array<double, kNumLegs> flight{};
+  flight[0] = std::nan("");
+  flight[1] = est.load_threshold_n();  // at the threshold is not above it
+  dq.fill(3.0);
+  EXPECT_LT((est.Update(q, dq, w, flight) - v).norm(), 1e-9);
+  EXPECT_EQ(est.feet(), 0);
+  est.Reset();
+  EXPECT_EQ(est.velocity().norm(), 0.0);
+}
+
 }  // namespace
-}  // namespace morphd::experts
+}  // namespace morphd::kin

@@ -9,7 +9,7 @@
 
 #include "proto/robot.h"
 
-namespace morphd::experts {
+namespace morphd::kin {
 
 struct LegGeometry {
   Eigen::Vector3d hip;    // (3) m, abduction joint position in the trunk frame
@@ -29,21 +29,39 @@ Eigen::Vector3d LegForward(const LegGeometry& g, const Eigen::Vector3d& q);
 // d(foot position)/dq, 3x3, m/rad, at q.
 Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q);
 
-// A kinematic estimate of the trunk's linear velocity, trunk frame (m/s), from what a robot
-// measures: joint angles q and velocities dq (joint order of proto/joints.h) and the gyroscope.
-// A foot at rest on the ground gives v = -(J(q_leg) dq_leg + gyro x p_foot); the feet taken to be
-// on the ground are those within `contact_band` m of the lowest along the trunk's -z (no contact
-// sensor), and their estimates are averaged. In flight or while feet slip it is wrong by the
-// feet's own motion. Candidate observation feature for the learned policy (issue 13): the
-// expert reads the true velocity, the policy's history has none; measured in
-// tests/sim/experts/leg_kinematics_test.cc (TrunkVelocityFromLegsTracksTheTrueVelocity).
-struct LegVelocityEstimate {
-  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
-  int feet = 0;  // feet the estimate averages (1..4)
+// A foot carries load when the magnitude of its measured force exceeds this fraction of the
+// robot's weight (RobotWeightNewtons): about 6 N for Go1, 36 N for Stoch 5.
+inline constexpr double kFootLoadFraction = 0.05;
+
+// The robot's weight, N: g times the trunk, the four legs' links and feet of the description.
+double RobotWeightNewtons(const proto::RobotDescription& d);
+
+// The trunk-velocity estimate that observation layout 3 carries (proto/observation.h), the one
+// code the simulator (sim/world, from its contact forces) and the robot daemons (clients/, from
+// the foot-force sensors) both run, so the policy sees the same estimate in training and on the
+// robot. Per tick: each foot whose force exceeds kFootLoadFraction of the weight is taken to be
+// at rest on the ground and gives v = -(J(q_leg) dq_leg + gyro x p_foot) (trunk frame); the
+// estimate is their mean. With no foot loaded (flight) the last estimate is held. Not
+// thread-safe; one per robot.
+class TrunkVelocityEstimator {
+ public:
+  explicit TrunkVelocityEstimator(const proto::RobotDescription& d);
+  // Forgets the held estimate (zero), as at the start of an episode or a session.
+  void Reset();
+  // foot_force_n: force magnitude per foot, N, legs FL, FR, RL, RR. Returns the estimate, m/s.
+  const Eigen::Vector3d& Update(const JointArray& q, const JointArray& dq,
+                                const Eigen::Vector3d& gyro,
+                                const std::array<double, kNumLegs>& foot_force_n);
+  const Eigen::Vector3d& velocity() const { return velocity_; }
+  int feet() const { return feet_; }      // loaded feet at the last update (0 = held)
+  double load_threshold_n() const { return threshold_n_; }
+
+ private:
+  std::array<LegGeometry, kNumLegs> legs_;
+  double threshold_n_ = 0;
+  Eigen::Vector3d velocity_ = Eigen::Vector3d::Zero();
+  int feet_ = 0;
 };
-LegVelocityEstimate TrunkVelocityFromLegs(const std::array<LegGeometry, kNumLegs>& legs,
-                                          const JointArray& q, const JointArray& dq,
-                                          const Eigen::Vector3d& gyro, double contact_band = 0.02);
 
 struct IkResult {
   Eigen::Vector3d q;     // (3) rad: abduction, hip, knee (knee <= 0, bent backward)
@@ -56,4 +74,4 @@ struct IkResult {
 // with reachable = false. Never throws; always returns finite angles.
 IkResult LegInverse(const LegGeometry& g, const Eigen::Vector3d& foot);
 
-}  // namespace morphd::experts
+}  // namespace morphd::kin

@@ -1,4 +1,4 @@
-#include "sim/experts/leg_kinematics.h"
+#include "proto/leg_kinematics.h"
 
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/message.h>
@@ -8,7 +8,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace morphd::experts {
+namespace morphd::kin {
 namespace {
 
 // Reads an optional double field by name, so this compiles whether or not the description
@@ -66,26 +66,37 @@ Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q) {
   return J;
 }
 
-LegVelocityEstimate TrunkVelocityFromLegs(const std::array<LegGeometry, kNumLegs>& legs,
-                                          const JointArray& q, const JointArray& dq,
-                                          const Eigen::Vector3d& gyro, double contact_band) {
-  std::array<Eigen::Vector3d, kNumLegs> p, v;
-  double lowest = 0;
+double RobotWeightNewtons(const proto::RobotDescription& d) {
+  const auto& p = d.profile();
+  const double per_leg = p.abduction_mass() + p.thigh_mass() + p.shank_mass() + d.foot_mass();
+  return 9.81 * (p.base_mass() + kNumLegs * per_leg);
+}
+
+TrunkVelocityEstimator::TrunkVelocityEstimator(const proto::RobotDescription& d)
+    : legs_(LegGeometries(d)), threshold_n_(kFootLoadFraction * RobotWeightNewtons(d)) {}
+
+void TrunkVelocityEstimator::Reset() {
+  velocity_.setZero();
+  feet_ = 0;
+}
+
+const Eigen::Vector3d& TrunkVelocityEstimator::Update(
+    const JointArray& q, const JointArray& dq, const Eigen::Vector3d& gyro,
+    const std::array<double, kNumLegs>& foot_force_n) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int feet = 0;
   for (int leg = 0; leg < kNumLegs; ++leg) {
+    // Written so that a NaN force reads as no load.
+    if (!(foot_force_n[leg] > threshold_n_)) continue;
     const Eigen::Vector3d ql(q[3 * leg], q[3 * leg + 1], q[3 * leg + 2]);
     const Eigen::Vector3d dql(dq[3 * leg], dq[3 * leg + 1], dq[3 * leg + 2]);
-    p[leg] = LegForward(legs[leg], ql);
-    v[leg] = -(LegJacobian(legs[leg], ql) * dql + gyro.cross(p[leg]));
-    lowest = leg == 0 ? p[leg].z() : std::min(lowest, p[leg].z());
+    const Eigen::Vector3d p = LegForward(legs_[leg], ql);
+    sum -= LegJacobian(legs_[leg], ql) * dql + gyro.cross(p);
+    ++feet;
   }
-  LegVelocityEstimate out;
-  for (int leg = 0; leg < kNumLegs; ++leg)
-    if (p[leg].z() <= lowest + contact_band) {
-      out.velocity += v[leg];
-      ++out.feet;
-    }
-  out.velocity /= out.feet;
-  return out;
+  feet_ = feet;
+  if (feet > 0 && sum.allFinite()) velocity_ = sum / feet;
+  return velocity_;
 }
 
 IkResult LegInverse(const LegGeometry& g, const Eigen::Vector3d& foot) {
@@ -129,4 +140,4 @@ IkResult LegInverse(const LegGeometry& g, const Eigen::Vector3d& foot) {
   return r;
 }
 
-}  // namespace morphd::experts
+}  // namespace morphd::kin

@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# Makes the observation-layout-3 policies (issue 13; models/policies/README.md "Layout 3"): the
+# recipe of session 12's best DDPM ("S") and its BC, now with the trunk-velocity estimate of
+# proto/leg_kinematics.h built by the shared code the daemons run, and the zero-shot model.
+#   data:    v9.mdds = the two `morphd collect` lines of make_policies.sh without
+#            --expert_config (600k, DART 0.02, 5 % held ticks), then s4.mdds = v9.mdds + Stoch 4
+#            uphill 10-16 degrees (100k more; session 9's command, seed 45)
+#   default: 48,000 steps from scratch on v9.mdds (x0 prediction, lr 1e-3 + EMA), then 16,000
+#            more on s4.mdds (`--init`, lr 1e-3)
+#   bc:      the same network, data and steps (`--bc`)
+#   zero-shot: the default recipe's first stage without the Stoch 4 trot cell, 16,000 steps on s4.mdds
+#   eval:    the issue's 48-cell command on seeds 1000 and 5000 for default and BC (JSON + text)
+# The binary must be built for layout 3:
+#   MORPHD_BUILD_DIR=build-l3 MORPHD_CMAKE_ARGS=-DMORPHD_OBS_LAYOUT=3 ./morphd.sh build
+#   MORPHD=build-l3/bin/morphd models/policies/make_layout3.sh [WORK_DIR]   (default build-l3/policies)
+# STAGE=data|train1|train|eval|all (default all; train1 = the two 48k stages only). Every step is resumable: collect skips what the file
+# holds, each training run checkpoints every 1000 steps and resumes from its checkpoint, an
+# eval whose JSON exists is not rerun. The DDPM and BC chains train side by side (two
+# processes). Time on this 2-core machine: data ~10 min, each 48k stage ~35 min alone (~70 min
+# for the two side by side), each 16k stage ~22 min side by side, zero-shot ~12 min, each
+# 48-cell eval ~6 min alone.
+# SMOKE=1: the same pipeline at a hundredth of the data and steps, to check it end to end.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+MORPHD="${MORPHD:-$ROOT/build-l3/bin/morphd}"
+WORK="${1:-$ROOT/build-l3/policies}"
+STAGE="${STAGE:-all}"
+say() { printf '[make_layout3] %s\n' "$*" >&2; }
+[ -x "$MORPHD" ] || { say "$MORPHD not found: build it for layout 3 (see the top of this file)"; exit 2; }
+"$MORPHD" version | grep -q "observation layout v3" ||
+  { say "$MORPHD is not a layout-3 build ('morphd version' says: $("$MORPHD" version | grep layout))"; exit 2; }
+case "$STAGE" in data|train1|train|eval|all) ;; *) say "STAGE must be data, train1, train, eval or all, not '$STAGE'"; exit 2 ;; esac
+
+N=100000 N4=300000 S1=48000 S2=16000 SZ=16000 SEEDS=10 DUR=20
+if [ "${SMOKE:-0}" = 1 ]; then N=1000 N4=3000 S1=480 S2=160 SZ=160 SEEDS=1 DUR=4; fi
+mkdir -p "$WORK"
+cd "$WORK"
+
+if [ "$STAGE" = data ] || [ "$STAGE" = all ]; then
+  "$MORPHD" collect --out v9.mdds --workers 2 --gaits trot,pace --samples "$N" \
+    --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0.3 --seed 41
+  "$MORPHD" collect --out v9.mdds --workers 2 --gaits pronk,bound --samples "$N" \
+    --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0 --seed 42
+  # s4.mdds starts as a copy of the finished v9.mdds (the marker says the copy is complete).
+  if [ ! -f s4.copied ]; then cp v9.mdds s4.mdds.tmp && mv s4.mdds.tmp s4.mdds && touch s4.copied; fi
+  "$MORPHD" collect --out s4.mdds --workers 2 --robots stoch4 --samples "$N4" --flat_fraction 0 \
+    --min_slope 10 --max_slope 16 --downhill_fraction 0 --action_noise 0.02 \
+    --hold_probability 0.05 --seed 45
+fi
+
+train() {  # NAME DATA STEPS [flags]
+  local name=$1 data=$2 steps=$3
+  shift 3
+  [ -f "$name.model" ] && [ ! -f "$name.ckpt" ] && { say "$name.model exists"; return; }
+  local resume=()
+  [ -f "$name.ckpt" ] && resume=(--resume "$name.ckpt")
+  "$MORPHD" train --data "$data" --out "$name.model" --train.steps "$steps" \
+    --train.checkpoint "$name.ckpt" --train.checkpoint_every 1000 --train.log_every 500 \
+    "${resume[@]}" "$@" 2> "$name.log"
+  rm -f "$name.ckpt"  # finished: the model is the result; a rerun skips it
+}
+if [ "$STAGE" = train1 ] || [ "$STAGE" = train ] || [ "$STAGE" = all ]; then
+  for f in v9.mdds s4.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
+  second=1
+  [ "$STAGE" = train1 ] && second=0
+  ( train default_stage1 v9.mdds "$S1" --schedule.prediction SAMPLE
+    [ $second = 1 ] && train default s4.mdds "$S2" --schedule.prediction SAMPLE --init default_stage1.model
+    true ) &
+  ddpm=$!
+  ( train bc_stage1 v9.mdds "$S1" --bc
+    [ $second = 1 ] && train bc_baseline s4.mdds "$S2" --bc --init bc_stage1.model
+    true ) &
+  bc=$!
+  wait $ddpm || { say "the DDPM chain failed (default_stage1.log, default.log)"; exit 1; }
+  wait $bc || { say "the BC chain failed (bc_stage1.log, bc_baseline.log)"; exit 1; }
+  [ $second = 1 ] &&
+    train zero_shot_no_stoch4_trot s4.mdds "$SZ" --schedule.prediction SAMPLE --exclude stoch4:trot
+fi
+
+if [ "$STAGE" = eval ] || [ "$STAGE" = all ]; then
+  for m in default bc_baseline; do
+    [ -f "$m.model" ] || { say "$m.model missing: run STAGE=train first"; exit 2; }
+    for seed in 1000 5000; do
+      out="eval_${m}_block$seed"
+      [ -f "$out.json" ] && { say "$out.json exists"; continue; }
+      "$MORPHD" eval --controller policy --model "$m.model" --cases flat,slope,lateral,yaw \
+        --seeds "$SEEDS" --duration "$DUR" --seed "$seed" --json "$out.json.tmp" > "$out.txt"
+      mv "$out.json.tmp" "$out.json"
+    done
+  done
+fi
+say "done in $WORK; copy default.model, bc_baseline.model and zero_shot_no_stoch4_trot.model to models/policies/ to ship them (with MORPHD_OBS_LAYOUT's default set to 3)"
