@@ -185,12 +185,14 @@ int RunServerBench(const std::vector<std::string>& argv) {
       "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
       "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]\n"
-      "       [--jitter_s 10] [--warm_start_steps 0] [--late_shortening_stride 2]",
+      "       [--jitter_s 10] [--warm_start_steps 0] [--late_shortening_stride 2]\n"
+      "       [--min_requests 3000]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
-      "  10-step DDIM, --runs times (median and spread in `summary`). Prints progress to\n"
-      "  stderr and JSON to stdout.\n"};
+      "  10-step DDIM, --runs times (median and spread in `summary`). A point lasts --seconds,\n"
+      "  or longer at low robot counts until it has sent --min_requests requests. Prints\n"
+      "  progress to stderr and JSON to stdout.\n"};
   proto::BenchServerFlags flags;
   if (auto rc = cli::ParseVerbArgs(usage, argv, nullptr, &flags)) return *rc;
   if (!(flags.seconds() > 0 && flags.seconds() <= 600) || flags.max_robots() < 1 ||
@@ -217,10 +219,14 @@ int RunServerBench(const std::vector<std::string>& argv) {
   if (!(flags.late_shortening_stride() >= 1 && flags.late_shortening_stride() <= 60))
     return cli::UsageError(usage, "--late_shortening_stride must be in [1, 60], got " +
                                       std::to_string(flags.late_shortening_stride()));
+  if (flags.min_requests() < 0 || flags.min_requests() > 1000000)
+    return cli::UsageError(usage, "--min_requests must be in [0, 1000000], got " +
+                                      std::to_string(flags.min_requests()));
   if (flags.pin() != "auto" && flags.pin() != "on" && flags.pin() != "off")
     return cli::UsageError(usage, "--pin must be auto, on or off, got '" + flags.pin() + "'");
   const std::string json_path = flags.json(), samplers = flags.samplers();
   const double seconds = flags.seconds();
+  const PointLength length{seconds, flags.min_requests()};
   const int max_robots = flags.max_robots(), max_batch = flags.max_batch();
   const int runs = flags.runs();
   const Pinning pin = MakePinning(flags.pin());
@@ -255,6 +261,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
   head.set_model(policy->identity());
   head.set_trained_model(!model_path.empty());
   head.set_seconds_per_point(seconds);
+  head.set_min_requests_per_point(flags.min_requests());
   head.set_runs(runs);
   RetryRule rule;
   rule.retries = flags.retries();
@@ -345,7 +352,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
       std::fprintf(stderr, "%s run %d: deadline roofline %.1f robots (%d rows, every step of them "
                    "within %.0f ms)\n", key.c_str(), run + 1, dl.robots, dl.rows, deadline_ms);
       const auto [batched, unbatched] =
-          RunPair(cfg, policy, max_batch, flags.threads(), ladder, seconds, rule, flags.bisect(),
+          RunPair(cfg, policy, max_batch, flags.threads(), ladder, length, rule, flags.bisect(),
                   flags.patience(), pin, key, flags.keep_awake());
       pin.Apply(pin.server);
       const Roofline after = MeasureRoofline(*policy, opts, max_batch, 2.0);

@@ -69,10 +69,12 @@ void PrintPoint(const LoadgenResult& r, void* label) {
 
 
 // One measured point; a failing one is measured again as `rule` allows (every try kept).
-void MeasurePoint(LoadgenConfig lc, int robots, const CapacityCriteria& c, const RetryRule& rule,
-                  const Pinning& pin, const std::string& label, bool strict_ladder,
-                  const server::Scheduler& scheduler, Curve* curve) {
+void MeasurePoint(LoadgenConfig lc, int robots, const PointLength& length,
+                  const CapacityCriteria& c, const RetryRule& rule, const Pinning& pin,
+                  const std::string& label, bool strict_ladder, const server::Scheduler& scheduler,
+                  Curve* curve) {
   lc.robots = robots;
+  lc.seconds = length.Seconds(robots, lc.rate_hz);
   lc.seed = 1000003ull * robots + 17;
   int retries_left = rule.retries, stall_retries_left = rule.stall_retries;
   for (int attempt = 0;; ++attempt) {
@@ -132,8 +134,8 @@ struct Arm {
 // server-misses one.
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
-                                int threads, const std::vector<int>& ladder, double seconds,
-                                const RetryRule& rule, int bisect, int patience,
+                                int threads, const std::vector<int>& ladder,
+                                const PointLength& length, const RetryRule& rule, int bisect, int patience,
                                 const Pinning& pin, const std::string& key, bool keep_awake) {
   proto::ServeConfig cb = base_config, cu = base_config;
   cb.mutable_scheduler()->set_max_batch(max_batch);
@@ -146,7 +148,6 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
   unbatched.Start();
   LoadgenConfig lc;
   lc.credential = base_config.credential();
-  lc.seconds = seconds;
   lc.keep_awake = keep_awake;
   CapacityCriteria any;
   CapacityCriteria full;
@@ -163,7 +164,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
       if (a.stopped) continue;
       lc.tcp_port = servers[k]->tcp_port();
       const bool strict = !a.strict_stopped;
-      MeasurePoint(lc, n, strict ? any : full_server, rule, pin,
+      MeasurePoint(lc, n, length, strict ? any : full_server, rule, pin,
                    strict ? labels[k] : labels[k] + " (server misses only)", strict,
                    servers[k]->scheduler(), &a.curve);
       const LoadgenResult& r = a.curve.points.back();
@@ -196,7 +197,7 @@ std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
         const int mid = lo == 0 ? std::max(1, hi / 2) : (lo + hi) / 2;
         if (mid == lo || mid == hi || a.Passes(mid, c, strict)) continue;
         lc.tcp_port = servers[k]->tcp_port();
-        MeasurePoint(lc, mid, c, rule, pin,
+        MeasurePoint(lc, mid, length, c, rule, pin,
                      labels[k] + (strict ? " bisect" : " bisect (server misses only)"), strict,
                      servers[k]->scheduler(), &a.curve);
       }

@@ -7,6 +7,7 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
 #include <memory>
 #include <string>
 #include <utility>
@@ -60,12 +61,23 @@ struct RetryRule {
   int stall_retries = 0;
 };
 
+// How long one ladder point is measured: `seconds`, stretched at low robot counts until the
+// point sends at least `min_requests` requests (robots x rate_hz per second; 0 = no minimum).
+struct PointLength {
+  double seconds = 3;
+  int min_requests = 0;
+  double Seconds(int robots, double rate_hz) const {
+    const double per_s = robots * rate_hz;
+    return per_s > 0 ? std::max(seconds, min_requests / per_s) : seconds;
+  }
+};
+
 // The batched server (`max_batch`, `threads`) and the unbatched one, measured over `ladder`
 // (see server_bench_ladder.cc); `key` labels the progress lines.
 std::pair<Curve, Curve> RunPair(const proto::ServeConfig& base_config,
                                 std::shared_ptr<const models::Policy> policy, int max_batch,
-                                int threads, const std::vector<int>& ladder, double seconds,
-                                const RetryRule& rule, int bisect, int patience,
+                                int threads, const std::vector<int>& ladder,
+                                const PointLength& length, const RetryRule& rule, int bisect, int patience,
                                 const Pinning& pin, const std::string& key, bool keep_awake);
 
 // The curve as the JSON's ServerBenchCurve (every try, its decisions, the capacities).

@@ -113,10 +113,10 @@ std::string ValidateModelFile(const proto::ModelFile& f) {
            std::to_string(kModelFormatVersion);
   if (!f.has_architecture()) return "no architecture";
   if (!f.architecture().has_layout_version())
-    return "architecture has no layout_version: the file is from before observation layout " +
-           std::to_string(obs::kLayoutVersion) +
-           " (layout 1: 51 values per history step, no trunk angular velocity); retrain it on "
-           "a dataset collected by this build";
+    return "architecture has no layout_version: the file is from before observation layout 2 "
+           "(layout 1: 51 values per history step, no trunk angular velocity; this build reads "
+           "layout " + std::to_string(obs::kLayoutVersion) +
+           "); retrain it on a dataset collected by this build";
   if (std::string e = ValidateArchitecture(f.architecture()); !e.empty()) return e;
   try {
     Schedule s(f.schedule());

@@ -54,3 +54,7 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/sim/robots/go1.txtpb)
   set_tests_properties(app.drill_names_a_bad_flag PROPERTIES
                        PASS_REGULAR_EXPRESSION "replicas must be in 2..16, got 1")
 endif()
+# `morphd bench server` names a bad --min_requests (before loading anything).
+add_test(NAME app.bench_server_names_a_bad_flag COMMAND morphd bench server --min_requests -5)
+set_tests_properties(app.bench_server_names_a_bad_flag PROPERTIES
+                     PASS_REGULAR_EXPRESSION "--min_requests must be in \\[0, 1000000\\], got -5")

@@ -1,6 +1,7 @@
 // The deadline roofline of `morphd bench server` (app/server_bench.h): the choice among batch
 // sizes, and the measurement's batch sizes and units.
 #include "app/server_bench.h"
+#include "app/server_bench_ladder.h"
 
 #include <gtest/gtest.h>
 
@@ -8,6 +9,19 @@
 
 namespace morphd::app {
 namespace {
+
+// --min_requests stretches the low-count points only: at 50 Hz, 3,000 requests take 30 s for 2
+// robots, 3 s from 20 robots on (--seconds 3).
+TEST(PointLengthTest, LowRobotCountsAreStretchedToTheMinimumRequests) {
+  const PointLength length{3.0, 3000};
+  EXPECT_DOUBLE_EQ(length.Seconds(2, 50), 30.0);
+  EXPECT_DOUBLE_EQ(length.Seconds(12, 50), 5.0);
+  EXPECT_DOUBLE_EQ(length.Seconds(20, 50), 3.0);
+  EXPECT_DOUBLE_EQ(length.Seconds(200, 50), 3.0);
+  const PointLength off{3.0, 0};
+  EXPECT_DOUBLE_EQ(off.Seconds(2, 50), 3.0);
+  EXPECT_DOUBLE_EQ(off.Seconds(0, 50), 3.0);
+}
 
 TEST(DeadlineRooflineTest, PicksTheMostRobotsAmongTheSizesWhoseActionFitsTheDeadline) {
   // 32 rows would give the most robots, but one action of them takes longer than 8 ms.
