@@ -1,7 +1,8 @@
 // Analytic kinematics of one 3-DOF quadruped leg (abduction about trunk +x, hip and knee about
 // the thigh frame's +y), in the joint order and signs of proto/joints.h, built from a
 // RobotDescription. Positions are of the foot sphere's centre, in the trunk frame (m).
-// Pure value type; thread-safe to share once built.
+// LegGeometry is a pure value type, thread-safe to share once built; TrunkVelocityEstimator (the
+// observation's velocity estimate, below) keeps state and is one per robot.
 #pragma once
 
 #include <Eigen/Core>

@@ -100,8 +100,7 @@ AdmitDecision DecideAdmit(double left_us, int full_steps, double begin_us, doubl
   const int steps = static_cast<int>(
       std::clamp(fit, static_cast<double>(p.min_steps), static_cast<double>(full_steps)));
   // As PlanRow: join on the full schedule while its shortening can wait (the prediction is
-  // cautious; it may finish whole).
-  // (fit < full_steps here: the full steps did not fit.)
+  // cautious; it may finish whole). fit < full_steps here: the full steps did not fit.
   if (ShorteningCanWait(full_steps, static_cast<int>(std::max(fit, 0.0)), p))
     return {Admission::kJoin, full_steps, steps};
   return {Admission::kJoinShortened, steps};
