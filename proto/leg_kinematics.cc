@@ -72,8 +72,12 @@ double RobotWeightNewtons(const proto::RobotDescription& d) {
   return 9.81 * (p.base_mass() + kNumLegs * per_leg);
 }
 
-TrunkVelocityEstimator::TrunkVelocityEstimator(const proto::RobotDescription& d)
-    : legs_(LegGeometries(d)), threshold_n_(kFootLoadFraction * RobotWeightNewtons(d)) {}
+TrunkVelocityEstimator::TrunkVelocityEstimator(const proto::RobotDescription& d,
+                                               const ContactRule& rule)
+    : legs_(LegGeometries(d)),
+      threshold_n_(rule.foot_fraction * RobotWeightNewtons(d)),
+      stance_threshold_n_(rule.stance_fraction * RobotWeightNewtons(d)),
+      stance_feet_(rule.stance_feet) {}
 
 void TrunkVelocityEstimator::Reset() {
   velocity_.setZero();
@@ -83,11 +87,18 @@ void TrunkVelocityEstimator::Reset() {
 const Eigen::Vector3d& TrunkVelocityEstimator::Update(
     const JointArray& q, const JointArray& dq, const Eigen::Vector3d& gyro,
     const std::array<double, kNumLegs>& foot_force_n) {
+  // The feet over `threshold`, written so that a NaN force reads as no load.
+  std::array<bool, kNumLegs> use{};
+  const auto over = [&](double threshold) {
+    int n = 0;
+    for (int leg = 0; leg < kNumLegs; ++leg) n += use[leg] = foot_force_n[leg] > threshold;
+    return n;
+  };
+  if (over(threshold_n_) == 0 && over(stance_threshold_n_) < stance_feet_) use.fill(false);
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int feet = 0;
   for (int leg = 0; leg < kNumLegs; ++leg) {
-    // Written so that a NaN force reads as no load.
-    if (!(foot_force_n[leg] > threshold_n_)) continue;
+    if (!use[leg]) continue;
     const Eigen::Vector3d ql(q[3 * leg], q[3 * leg + 1], q[3 * leg + 2]);
     const Eigen::Vector3d dql(dq[3 * leg], dq[3 * leg + 1], dq[3 * leg + 2]);
     const Eigen::Vector3d p = LegForward(legs_[leg], ql);

@@ -30,9 +30,18 @@ Eigen::Vector3d LegForward(const LegGeometry& g, const Eigen::Vector3d& q);
 // d(foot position)/dq, 3x3, m/rad, at q.
 Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q);
 
-// A foot carries load when the magnitude of its measured force exceeds this fraction of the
-// robot's weight (RobotWeightNewtons): about 6 N for Go1, 36 N for Stoch 5.
-inline constexpr double kFootLoadFraction = 0.05;
+// Which feet the velocity estimate trusts, as fractions of the robot's weight
+// (RobotWeightNewtons). A foot counts when its measured force exceeds foot_fraction; when no foot
+// does (the weight shared by three or four feet, as in a stand), the feet over stance_fraction
+// count, provided at least stance_feet of them do; otherwise the estimate is held. A lightly
+// loaded foot (touching down, lifting off) rolls and slips, and its kinematic velocity is wrong:
+// measured against the simulator's true velocity (models/policies/README.md, "The contact rule"),
+// counting every foot over 5 % of the weight left Go1 bound biased +0.1 m/s.
+struct ContactRule {
+  double foot_fraction = 0.40;    // Go1 about 43 N, Stoch 5 about 290 N
+  double stance_fraction = 0.15;
+  int stance_feet = 3;
+};
 
 // The robot's weight, N: g times the trunk, the four legs' links and feet of the description.
 double RobotWeightNewtons(const proto::RobotDescription& d);
@@ -40,13 +49,12 @@ double RobotWeightNewtons(const proto::RobotDescription& d);
 // The trunk-velocity estimate that observation layout 3 carries (proto/observation.h), the one
 // code the simulator (sim/world, from its contact forces) and the robot daemons (clients/, from
 // the foot-force sensors) both run, so the policy sees the same estimate in training and on the
-// robot. Per tick: each foot whose force exceeds kFootLoadFraction of the weight is taken to be
-// at rest on the ground and gives v = -(J(q_leg) dq_leg + gyro x p_foot) (trunk frame); the
+// robot. Per tick: each foot the ContactRule counts is taken to be at rest on the ground and gives v = -(J(q_leg) dq_leg + gyro x p_foot) (trunk frame); the
 // estimate is their mean. With no foot loaded (flight) the last estimate is held. Not
 // thread-safe; one per robot.
 class TrunkVelocityEstimator {
  public:
-  explicit TrunkVelocityEstimator(const proto::RobotDescription& d);
+  explicit TrunkVelocityEstimator(const proto::RobotDescription& d, const ContactRule& rule = {});
   // Forgets the held estimate (zero), as at the start of an episode or a session.
   void Reset();
   // foot_force_n: force magnitude per foot, N, legs FL, FR, RL, RR. Returns the estimate, m/s.
@@ -54,12 +62,15 @@ class TrunkVelocityEstimator {
                                 const Eigen::Vector3d& gyro,
                                 const std::array<double, kNumLegs>& foot_force_n);
   const Eigen::Vector3d& velocity() const { return velocity_; }
-  int feet() const { return feet_; }      // loaded feet at the last update (0 = held)
-  double load_threshold_n() const { return threshold_n_; }
+  int feet() const { return feet_; }      // feet counted at the last update (0 = held)
+  double load_threshold_n() const { return threshold_n_; }         // foot_fraction, N
+  double stance_threshold_n() const { return stance_threshold_n_; }  // stance_fraction, N
 
  private:
   std::array<LegGeometry, kNumLegs> legs_;
   double threshold_n_ = 0;
+  double stance_threshold_n_ = 0;
+  int stance_feet_ = 0;
   Eigen::Vector3d velocity_ = Eigen::Vector3d::Zero();
   int feet_ = 0;
 };

@@ -41,7 +41,8 @@ TEST_F(RobotDaemonTest, TheStatePacketBecomesTheMeasurementOfTheObservationStep)
 }
 
 // The foot-force sensors' scale (link.foot_force_newtons_per_unit) decides which feet the
-// velocity estimate reads: the same raw readings load no foot at 1 N a unit and all four at 10.
+// velocity estimate reads: the same raw readings load no foot at 1 N a unit (each under the
+// stance threshold) and all four at 10 (each over the foot threshold).
 TEST_F(RobotDaemonTest, TheFootForceScaleDecidesWhichFeetTheVelocityEstimateReads) {
   const auto desc = testing::Go1Description();
   kin::TrunkVelocityEstimator velocity(desc);
@@ -50,7 +51,8 @@ TEST_F(RobotDaemonTest, TheFootForceScaleDecidesWhichFeetTheVelocityEstimateRead
     st.q[j] = DefaultJointAngles(desc)[j];
     st.dq[j] = 0.5;
   }
-  const float raw = static_cast<float>(0.5 * velocity.load_threshold_n());
+  const float raw = static_cast<float>(0.5 * velocity.stance_threshold_n());
+  ASSERT_GT(10 * raw, velocity.load_threshold_n());
   st.foot_force = {raw, raw, raw, raw};
   ToMeasurement(st, velocity, 1.0);
   EXPECT_EQ(velocity.feet(), 0);

@@ -118,8 +118,11 @@ TEST_F(LegKinematicsTest, WeightCountsTheTrunkTheLinksAndTheFeet) {
   EXPECT_NEAR(RobotWeightNewtons(d), 9.81 * (4.8 + 4 * (0.51 + 0.89 + 0.16)), 1e-9);
   d.set_foot_mass(0.06);
   EXPECT_NEAR(RobotWeightNewtons(d), 9.81 * (4.8 + 4 * (0.51 + 0.89 + 0.16 + 0.06)), 1e-9);
-  EXPECT_NEAR(TrunkVelocityEstimator(d).load_threshold_n(), kFootLoadFraction * RobotWeightNewtons(d),
+  const ContactRule rule;
+  EXPECT_NEAR(TrunkVelocityEstimator(d).load_threshold_n(), rule.foot_fraction * RobotWeightNewtons(d),
               1e-12);
+  EXPECT_NEAR(TrunkVelocityEstimator(d).stance_threshold_n(),
+              rule.stance_fraction * RobotWeightNewtons(d), 1e-12);
 }
 
 // Feet at rest on the ground under a trunk moving at v and turning at w: each loaded foot's
@@ -141,7 +144,8 @@ TEST_F(LegKinematicsTest, EstimatorRecoversTheTrunkVelocityFromTheLoadedFeet) {
       q[3 * leg + k] = ql[k];
       dq[3 * leg + k] = loaded ? dql[k] : 7.0 * (k + 1);  // swing legs: anything
     }
-    load[leg] = loaded ? 30.0 : 0.9 * est.load_threshold_n();
+    // A trot's stance pair carries the weight; a foot just short of the threshold is not read.
+    load[leg] = loaded ? 0.5 * RobotWeightNewtons(d) : 0.9 * est.load_threshold_n();
   }
   EXPECT_LT((est.Update(q, dq, w, load) - v).norm(), 1e-9);
   EXPECT_EQ(est.feet(), 2);
@@ -154,6 +158,40 @@ TEST_F(LegKinematicsTest, EstimatorRecoversTheTrunkVelocityFromTheLoadedFeet) {
   EXPECT_EQ(est.feet(), 0);
   est.Reset();
   EXPECT_EQ(est.velocity().norm(), 0.0);
+}
+
+// Standing, the weight is shared by three or four feet and none carries the foot threshold
+// (40 % of the weight): the stance rule reads every foot over 15 %, when at least three are.
+// Two lightly loaded feet (a touchdown, no foot carrying the robot) are not read: the estimate holds.
+TEST_F(LegKinematicsTest, EstimatorReadsAStandOnThreeOrFourFeet) {
+  const proto::RobotDescription d = Go1Like();
+  const auto legs = LegGeometries(d);
+  const double weight = RobotWeightNewtons(d);
+  const Eigen::Vector3d v(0.1, 0.05, 0.0), w(0.0, 0.0, 0.2);
+  const Eigen::Vector3d ql(0.0, 0.7, -1.4);
+  JointArray q{}, dq{};
+  for (int leg = 0; leg < kNumLegs; ++leg) {
+    const Eigen::Vector3d p = LegForward(legs[leg], ql);
+    const Eigen::Vector3d dql = LegJacobian(legs[leg], ql).inverse() * (-(v + w.cross(p)));
+    for (int k = 0; k < 3; ++k) q[3 * leg + k] = ql[k], dq[3 * leg + k] = dql[k];
+  }
+  TrunkVelocityEstimator est(d);
+  std::array<double, kNumLegs> stand;
+  stand.fill(0.25 * weight);
+  EXPECT_LT((est.Update(q, dq, w, stand) - v).norm(), 1e-9);
+  EXPECT_EQ(est.feet(), 4);
+  const std::array<double, kNumLegs> three{0.3 * weight, 0.4 * weight, 0.0, 0.3 * weight};
+  est.Reset();
+  EXPECT_LT((est.Update(q, dq, w, three) - v).norm(), 1e-9);
+  EXPECT_EQ(est.feet(), 3);
+  const std::array<double, kNumLegs> two{0.3 * weight, 0.0, 0.0, 0.3 * weight};
+  est.Reset();
+  EXPECT_EQ(est.Update(q, dq, w, two).norm(), 0.0);
+  EXPECT_EQ(est.feet(), 0);
+  // One foot over the foot threshold is read alone, whatever the others carry.
+  const std::array<double, kNumLegs> one{0.5 * weight, 0.2 * weight, 0.2 * weight, 0.1 * weight};
+  est.Update(q, dq, w, one);
+  EXPECT_EQ(est.feet(), 1);
 }
 
 }  // namespace

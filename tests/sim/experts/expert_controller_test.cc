@@ -109,16 +109,19 @@ TEST_F(ExpertControllerTest, GainEquivalentTargetsGiveTheScaledTorqueAtTheDescri
 // simulator's foot loads, in every SensorReading's step; layout 3 puts it in the history) against
 // the simulator's true trunk velocity, under the expert walking at 0.5 m/s (no domain
 // randomisation: deterministic), from 1.5 s to 5 s: per tick, and averaged over the policy's
-// 4-tick history. Measured (2026-12-18; 4-tick rms, bias): Go1 trot 0.016, +0.000; Stoch 4 trot
-// up 15 degrees 0.035, -0.001; Stoch 4 pace up 0.061, +0.029; Go1 bound 0.211, +0.106; Stoch 5
-// pronk 0.274, +0.177 (the estimate it replaced, the lowest feet taken as standing without a
-// contact signal: 0.048, 0.038, 0.153, 0.254, 0.753). Each case's bound is its measured figure
-// plus about a third, so a change that degrades the estimate fails.
+// 4-tick history. Measured with the contact rule of 2026-12-18 evening (a foot over 40 % of the
+// weight, or a stance of three or four feet over 15 %; 4-tick rms, bias): Go1 trot 0.016, -0.003;
+// Go1 bound 0.074, -0.038; Stoch 4 trot up 15 degrees 0.029, -0.009; Stoch 4 pace up 0.030,
+// +0.010; Stoch 4 bound up 0.135, -0.062; Stoch 5 pronk 0.065, +0.028; Stoch 5 bound 0.106,
+// -0.015. The rule before (every foot over 5 %): 0.016, 0.211, 0.035, 0.061, 0.082, 0.274, 0.240
+// (models/policies/README.md, "The contact rule"). Each case's bound is its measured figure plus
+// about a third, so a change that degrades the estimate fails.
 TEST_F(ExpertControllerTest, ObservationVelocityEstimateTracksTheTrueVelocity) {
   struct Case { const char* robot; Gait gait; double slope, bound; };
-  for (const Case& c : {Case{"go1", Gait::kTrot, 0, 0.022}, Case{"go1", Gait::kBound, 0, 0.28},
-                        Case{"stoch4", Gait::kTrot, 15, 0.047}, Case{"stoch4", Gait::kPace, 15, 0.082},
-                        Case{"stoch5", Gait::kPronk, 0, 0.37}}) {
+  for (const Case& c : {Case{"go1", Gait::kTrot, 0, 0.022}, Case{"go1", Gait::kBound, 0, 0.10},
+                        Case{"stoch4", Gait::kTrot, 15, 0.039}, Case{"stoch4", Gait::kPace, 15, 0.040},
+                        Case{"stoch4", Gait::kBound, 15, 0.18}, Case{"stoch5", Gait::kPronk, 0, 0.087},
+                        Case{"stoch5", Gait::kBound, 0, 0.14}}) {
     sim::EpisodeConfig cfg;
     cfg.robot = sim::LoadRobot(c.robot);
     cfg.slope_deg = c.slope;
