@@ -17,7 +17,8 @@ morphd_test(server_test
 # morphd.sh's packages); the test fails when the script exits non-zero.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME server.readme_client_python
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/readme_client.py $<TARGET_FILE:morphd>)
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/readme_client.py $<TARGET_FILE:morphd>
+                 ${MORPHD_OBS_LAYOUT})
 set_tests_properties(server.readme_client_python PROPERTIES TIMEOUT 60 LABELS e2e)
 
 # Config files and flags of `morphd serve`: the shipped example parses; errors name the field.

@@ -5,7 +5,9 @@ protobuf wire format. Starts the real `morphd serve` binary on 127.0.0.1 with fr
 opens a session, gets actions, checks a forged datagram is dropped and counted, reloads with
 SIGHUP and shuts the server down with SIGTERM.
 
-usage: readme_client.py path/to/morphd      (exit 0 = pass)
+usage: readme_client.py path/to/morphd [layout]      (exit 0 = pass)
+layout: the observation layout the server was built with (proto/README.md), 2 (the default)
+or 3; it decides the history step's length and where the joint positions sit in it.
 """
 import hashlib
 import hmac
@@ -84,12 +86,14 @@ def decode(b):
 
 # --- the protocol of proto/README.md -------------------------------------------------------------
 
+LAYOUT = 2                           # set from argv in main()
+
 GO1 = [0.40, 0.13, 0.08, 0.23, 0.24, 4.80, 0.51, 0.89, 0.16]  # RobotProfile fields 1..9
 
 def hello(credential):
     profile = b"".join(f_double(i + 1, v) for i, v in enumerate(GO1))
     h = (f_varint(1, 1) + f_bytes(2, b"readme-client.py") + f_bytes(3, profile) +
-         f_bytes(4, credential.encode()) + f_varint(5, 2) + f_bytes(6, b"go1"))
+         f_bytes(4, credential.encode()) + f_varint(5, LAYOUT) + f_bytes(6, b"go1"))
     return f_bytes(1, h)  # ControlMessage.hello = 1
 
 def frame(msg):
@@ -119,11 +123,14 @@ def seal(kind, session_id, key_bytes, payload):
 def observation(seq):
     history = []
     for t in range(4):
-        step = [0.0] * 54                   # observation layout 2 (proto/README.md)
+        extra = 3 if LAYOUT >= 3 else 0     # layout 3: the trunk-velocity estimate at 6..8
+        step = [0.0] * (54 + extra)         # proto/README.md's step table
         step[2] = -1.0                      # projected gravity (0, 0, -1)
         step[5] = 0.05                      # trunk angular velocity: a slow turn left
+        if extra:
+            step[6] = 0.5                   # trunk velocity estimate: walking at 0.5 m/s
         for j in range(12):
-            step[18 + j] = 0.01 * (j - 6)   # joint positions minus default
+            step[18 + extra + j] = 0.01 * (j - 6)   # joint positions minus default
         history += step
     return (f_varint(1, seq) + f_varint(2, 1000 + seq) + f_packed_floats(3, history) +
             f_packed_floats(4, [0.5, 0.0, 0.0]) + f_packed_floats(5, [0.5, 0.0, 0.0]))
@@ -148,7 +155,12 @@ def fail(msg):
     sys.exit(1)
 
 def main():
+    global LAYOUT
     morphd = sys.argv[1]
+    if len(sys.argv) > 2:
+        LAYOUT = int(sys.argv[2])
+        if LAYOUT not in (2, 3):
+            fail("layout must be 2 or 3, not %d" % LAYOUT)
     tmp = tempfile.mkdtemp()
     ports_file = os.path.join(tmp, "ports.json")
     srv = subprocess.Popen([morphd, "serve", "--bind_address", "127.0.0.1", "--tcp_port", "0",
