@@ -132,7 +132,9 @@ TEST_F(ModelFileTest, RefusesMismatchedContent) {
   {
     proto::ModelFile f = good;
     f.mutable_normalization()->mutable_input_std()->RemoveLast();
-    ExpectRefused(EncodeModelFile(f), "normalization.input has 231 means and 230 stds");
+    const int n = f.normalization().input_mean_size();  // 231 in layout 2, 243 in layout 3
+    ExpectRefused(EncodeModelFile(f), "normalization.input has " + std::to_string(n) + " means and " +
+                                          std::to_string(n - 1) + " stds");
   }
   {
     proto::ModelFile f = good;
