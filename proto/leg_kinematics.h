@@ -35,10 +35,10 @@ Eigen::Matrix3d LegJacobian(const LegGeometry& g, const Eigen::Vector3d& q);
 // does (the weight shared by three or four feet, as in a stand), the feet over stance_fraction
 // count, provided at least stance_feet of them do; otherwise the estimate is held. A lightly
 // loaded foot (touching down, lifting off) rolls and slips, and its kinematic velocity is wrong:
-// measured against the simulator's true velocity (models/policies/README.md, "The contact rule"),
-// counting every foot over 5 % of the weight left Go1 bound biased +0.1 m/s.
+// measured against the simulator's true velocity (models/policies/README.md, "v10 candidates", the
+// contact-rule table), counting every foot over 5 % of the weight left Go1 bound biased +0.1 m/s.
 struct ContactRule {
-  double foot_fraction = 0.40;    // Go1 about 43 N, Stoch 5 about 290 N
+  double foot_fraction = 0.40;    // Go1 about 44 N, Stoch 5 about 290 N
   double stance_fraction = 0.15;
   int stance_feet = 3;
 };
@@ -49,8 +49,9 @@ double RobotWeightNewtons(const proto::RobotDescription& d);
 // The trunk-velocity estimate that observation layout 3 carries (proto/observation.h), the one
 // code the simulator (sim/world, from its contact forces) and the robot daemons (clients/, from
 // the foot-force sensors) both run, so the policy sees the same estimate in training and on the
-// robot. Per tick: each foot the ContactRule counts is taken to be at rest on the ground and gives v = -(J(q_leg) dq_leg + gyro x p_foot) (trunk frame); the
-// estimate is their mean. With no foot loaded (flight) the last estimate is held. Not
+// robot. Per tick: each foot the ContactRule counts is taken to be at rest on the ground and
+// gives v = -(J(q_leg) dq_leg + gyro x p_foot) (trunk frame); the estimate is their mean. When
+// the rule counts no foot (flight, a light touchdown) the last estimate is held. Not
 // thread-safe; one per robot.
 class TrunkVelocityEstimator {
  public:

@@ -114,7 +114,7 @@ TEST_F(ExpertControllerTest, GainEquivalentTargetsGiveTheScaledTorqueAtTheDescri
 // Go1 bound 0.074, -0.038; Stoch 4 trot up 15 degrees 0.029, -0.009; Stoch 4 pace up 0.030,
 // +0.010; Stoch 4 bound up 0.135, -0.062; Stoch 5 pronk 0.065, +0.028; Stoch 5 bound 0.106,
 // -0.015. The rule before (every foot over 5 %): 0.016, 0.211, 0.035, 0.061, 0.082, 0.274, 0.240
-// (models/policies/README.md, "The contact rule"). Each case's bound is its measured figure plus
+// (models/policies/README.md, "v10 candidates"). Each case's bound is its measured figure plus
 // about a third, so a change that degrades the estimate fails.
 TEST_F(ExpertControllerTest, ObservationVelocityEstimateTracksTheTrueVelocity) {
   struct Case { const char* robot; Gait gait; double slope, bound; };
