@@ -12,11 +12,22 @@ option(MORPHD_BUILD_TESTS "Build the unit and end-to-end tests" ${_morphd_top_le
 option(MORPHD_WERROR "Treat compiler warnings as errors" OFF)
 set(MORPHD_SANITIZE "" CACHE STRING "Sanitizer build: '' (none), 'address' (address+undefined) or 'thread'")
 set_property(CACHE MORPHD_SANITIZE PROPERTY STRINGS "" address thread)
-# The observation layout every target is built for (proto/observation.h): 2 is what the shipped
-# models use; 3 adds the trunk-velocity estimate to each history step (issue 13), for collecting
-# and training its models (models/policies/make_policies_layout3.sh) until they ship. One value
-# for the whole tree: a model, a dataset and a session all carry the layout and refuse another.
-set(MORPHD_OBS_LAYOUT 2 CACHE STRING "Observation layout version: 2 (shipped) or 3 (trunk-velocity estimate)")
+# The observation layout every target is built for (proto/observation.h): 3, what the shipped
+# models use, has the trunk-velocity estimate in each history step (issue 13); 2 (the models
+# shipped until 2026-12-25, without it) still builds, for the earlier models and datasets. One
+# value for the whole tree: a model, a dataset and a session all carry the layout and refuse another.
+# A build folder configured before layout 3 shipped cached 2 (a STRING entry), the default then;
+# it moves to 3, which the shipped models need, once. A -D on the command line makes an entry
+# without a type and is kept; _MORPHD_OBS_LAYOUT_DEFAULT marks a cache made since the move.
+get_property(_morphd_layout_type CACHE MORPHD_OBS_LAYOUT PROPERTY TYPE)
+if(NOT DEFINED CACHE{_MORPHD_OBS_LAYOUT_DEFAULT} AND _morphd_layout_type STREQUAL "STRING"
+   AND MORPHD_OBS_LAYOUT STREQUAL "2")
+  message(STATUS "MORPHD_OBS_LAYOUT: this build folder cached 2, the default before layout 3 "
+                 "shipped; now 3 (configure again with -DMORPHD_OBS_LAYOUT=2 to keep layout 2)")
+  set_property(CACHE MORPHD_OBS_LAYOUT PROPERTY VALUE 3)
+endif()
+set(MORPHD_OBS_LAYOUT 3 CACHE STRING "Observation layout version: 3 (shipped) or 2 (no trunk-velocity estimate)")
+set(_MORPHD_OBS_LAYOUT_DEFAULT 3 CACHE INTERNAL "MORPHD_OBS_LAYOUT's default when this cache was made")
 set_property(CACHE MORPHD_OBS_LAYOUT PROPERTY STRINGS 2 3)
 if(NOT MORPHD_OBS_LAYOUT MATCHES "^[23]$")
   message(FATAL_ERROR "MORPHD_OBS_LAYOUT must be 2 or 3, not '${MORPHD_OBS_LAYOUT}'")
