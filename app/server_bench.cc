@@ -182,7 +182,7 @@ double Median(std::vector<double> v) {
 
 int RunServerBench(const std::vector<std::string>& argv) {
   const cli::VerbUsage usage{
-      "bench server", "[--json out.json] [--seconds 4] [--max_robots 400] [--samplers ddpm,ddim]\n"
+      "bench server", "[--json out.json] [--seconds 4] [--max_robots 640] [--samplers ddpm,ddim]\n"
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
       "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]\n"
       "       [--jitter_s 10] [--warm_start_steps 0] [--late_shortening_stride 2]\n"
