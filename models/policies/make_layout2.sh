@@ -50,4 +50,4 @@ train() {  # NAME STEPS [flags]
 train default "$STEPS" --schedule.prediction SAMPLE
 train bc_baseline "$STEPS" --bc
 train zero_shot_no_stoch4_trot 16000 --schedule.prediction SAMPLE --exclude stoch4:trot
-echo "make_policies.sh: models in $WORK; copy them to models/policies/ to ship them"
+echo "make_layout2.sh: models in $WORK; copy them to models/policies/ to ship them"

@@ -45,16 +45,17 @@ if [ "$STAGE" = data ] || [ "$STAGE" = all ]; then
     --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0.3 --seed 41
   "$MORPHD" collect --out v9.mdds --workers 2 --gaits pronk,bound --samples "$N" \
     --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0 --seed 42
-  # s4.mdds starts as a copy of the finished v9.mdds (the marker says the copy is complete).
-  if [ ! -f s4.copied ]; then cp v9.mdds s4.mdds.tmp && mv s4.mdds.tmp s4.mdds && touch s4.copied; fi
-  "$MORPHD" collect --out s4.mdds --workers 2 --robots stoch4 --samples "$N4" --flat_fraction 0 \
-    --min_slope 10 --max_slope 16 --downhill_fraction 0 --action_noise 0.02 \
-    --hold_probability 0.05 --seed 45
-  # g1.mdds: s4.mdds + Go1 bound uphill (the cell v10 falls in), the same recipe as the Stoch 4 set.
-  if [ ! -f g1.copied ]; then cp s4.mdds g1.mdds.tmp && mv g1.mdds.tmp g1.mdds && touch g1.copied; fi
-  "$MORPHD" collect --out g1.mdds --workers 2 --robots go1 --gaits bound --samples "$NG" \
-    --flat_fraction 0 --min_slope 10 --max_slope 16 --downhill_fraction 0 --action_noise 0.02 \
-    --hold_probability 0.05 --seed 46
+  # uphill FROM TO SEED [collect flags]: TO.mdds = a copy of the finished FROM.mdds (TO.copied
+  # says the copy is complete) + uphill 10-16 degree samples of the cells the flags name.
+  uphill() {
+    local from=$1 to=$2 seed=$3
+    shift 3
+    [ -f "$to.copied" ] || { cp "$from.mdds" "$to.mdds.tmp" && mv "$to.mdds.tmp" "$to.mdds" && touch "$to.copied"; }
+    "$MORPHD" collect --out "$to.mdds" --workers 2 --flat_fraction 0 --min_slope 10 --max_slope 16 \
+      --downhill_fraction 0 --action_noise 0.02 --hold_probability 0.05 --seed "$seed" "$@"
+  }
+  uphill v9 s4 45 --robots stoch4 --samples "$N4"
+  uphill s4 g1 46 --robots go1 --gaits bound --samples "$NG"  # the cell v10 falls in
 fi
 
 train() {  # NAME DATA STEPS [flags]
@@ -72,15 +73,17 @@ if [ "$STAGE" = train1 ] || [ "$STAGE" = train ] || [ "$STAGE" = all ]; then
   for f in v9.mdds s4.copied g1.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
   second=1
   [ "$STAGE" = train1 ] && second=0
-  ( train default_stage1 v9.mdds "$S1" --schedule.prediction SAMPLE
-    [ $second = 1 ] && train default_stage2 s4.mdds "$S2" --schedule.prediction SAMPLE --init default_stage1.model
-    [ $second = 1 ] && train default g1.mdds "$S3" --schedule.prediction SAMPLE --init default_stage2.model
-    true ) &
+  chain() {  # STAGE1 STAGE2 FINAL [train flags]: v9.mdds, then s4.mdds and g1.mdds, each from the last
+    local s1=$1 s2=$2 final=$3
+    shift 3
+    train "$s1" v9.mdds "$S1" "$@"
+    [ $second = 1 ] || return 0
+    train "$s2" s4.mdds "$S2" "$@" --init "$s1.model"
+    train "$final" g1.mdds "$S3" "$@" --init "$s2.model"
+  }
+  chain default_stage1 default_stage2 default --schedule.prediction SAMPLE &
   ddpm=$!
-  ( train bc_stage1 v9.mdds "$S1" --bc
-    [ $second = 1 ] && train bc_stage2 s4.mdds "$S2" --bc --init bc_stage1.model
-    [ $second = 1 ] && train bc_baseline g1.mdds "$S3" --bc --init bc_stage2.model
-    true ) &
+  chain bc_stage1 bc_stage2 bc_baseline --bc &
   bc=$!
   wait $ddpm || { say "the DDPM chain failed (default_stage1.log, default_stage2.log, default.log)"; exit 1; }
   wait $bc || { say "the BC chain failed (bc_stage1.log, bc_stage2.log, bc_baseline.log)"; exit 1; }
