@@ -58,13 +58,14 @@ void PrintPoint(const LoadgenResult& r, void* label) {
                "  [%s] %3d robots: p50 %6.2f ms  p99 %7.2f ms  miss %6.3f %% (late %llu = server %llu + "
                "outside %llu [send lag %llu, receive lag %llu, both %llu], lost %llu, shed %llu, dx %llu)  "
                "server-caused miss %6.3f %%  degraded %6.3f %%  batch %.1f  server p99 %.2f ms  "
-               "send lag p99 %.0f us  receive lag p99 %.0f us\n",
+               "send lag p99 %.0f us  receive lag p99 %.0f us  cpu: generator %.2f, all %.2f cores\n",
                static_cast<const char*>(label), r.robots, r.p_ms(0.5),
                std::min(r.p_ms(0.99), 9999.0), 100 * r.miss_fraction(), U(r.late), U(r.late_server),
                U(r.late_outside), U(r.late_outside_send_lag), U(r.late_outside_receive_lag),
                U(r.late_outside_own_lag), U(r.lost), U(r.shed), U(r.deadline_exceeded),
                100 * r.server_miss_fraction(), 100 * r.degraded_fraction(), r.mean_batch_rows,
-               r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us, r.receive_lag_p99_us);
+               r.server.QuantileUs(0.99) / 1000.0, r.send_lag_p99_us, r.receive_lag_p99_us,
+               r.loadgen_cpu_cores, r.process_cpu_cores);
 }
 
 

@@ -287,6 +287,14 @@ void Receive(int udp, const std::unordered_map<uint64_t, int>& by_session,
   res->mean_steps = tally.steps_n ? tally.steps_sum / tally.steps_n : 0;
 }
 
+// CPU seconds `clock` has used (CLOCK_THREAD_CPUTIME_ID: the calling thread;
+// CLOCK_PROCESS_CPUTIME_ID: every thread of the process).
+double CpuSeconds(clockid_t clock) {
+  timespec ts{};
+  ::clock_gettime(clock, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 // One robot's heartbeat on its control connection, without blocking (and drops what the
 // server sent there).
 void Heartbeat(const Robot& r, const std::string& frame) {
@@ -491,13 +499,26 @@ LoadgenResult RunLoad(const LoadgenConfig& c) {
   uint64_t measured = 0;
   {
     const KeepAwake awake(c.keep_awake);
-    std::thread receiver(
-        [&] { Receive(udp, by_session, robots, s, stop, answered, &res); });
+    const int64_t wall0 = NowNs();
+    const double process0 = CpuSeconds(CLOCK_PROCESS_CPUTIME_ID);
+    const double sender0 = CpuSeconds(CLOCK_THREAD_CPUTIME_ID);
+    double receiver_cpu_s = 0;
+    std::thread receiver([&] {
+      const double t0 = CpuSeconds(CLOCK_THREAD_CPUTIME_ID);
+      Receive(udp, by_session, robots, s, stop, answered, &res);
+      receiver_cpu_s = CpuSeconds(CLOCK_THREAD_CPUTIME_ID) - t0;
+    });
     measured = Send(udp, data, robots, s, &lag);
     // Drain late replies, then stop
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     stop.store(true);
     receiver.join();
+    const double sender_cpu_s = CpuSeconds(CLOCK_THREAD_CPUTIME_ID) - sender0;
+    const double wall_s = 1e-9 * static_cast<double>(NowNs() - wall0);
+    if (wall_s > 0) {
+      res.loadgen_cpu_cores = (sender_cpu_s + receiver_cpu_s) / wall_s;
+      res.process_cpu_cores = (CpuSeconds(CLOCK_PROCESS_CPUTIME_ID) - process0) / wall_s;
+    }
     res.keep_awake_cpus = awake.running();
   }
   res.sent = measured;
@@ -612,6 +633,8 @@ proto::LoadgenPoint PointMessage(const LoadgenResult& r) {
   p.set_late_outside_receive_lag(r.late_outside_receive_lag);
   p.set_late_outside_own_lag(r.late_outside_own_lag);
   if (r.keep_awake_cpus > 0) p.set_keep_awake_cpus(r.keep_awake_cpus);
+  p.set_loadgen_cpu_cores(json::Fixed(r.loadgen_cpu_cores, 3));
+  p.set_process_cpu_cores(json::Fixed(r.process_cpu_cores, 3));
   if (!r.error.empty()) p.set_error(r.error);
   return p;
 }

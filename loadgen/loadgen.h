@@ -80,6 +80,11 @@ struct LoadgenResult {
   double send_lag_p99_us = 0;  // how late the generator itself sent (its own health)
   double receive_lag_p99_us = 0;  // how late its receiver read the replies
   int keep_awake_cpus = 0;     // keep_awake: spinners that ran at SCHED_IDLE
+  // CPU over the run (its sends, warm-up included, and the 200 ms drain), in cores: the
+  // generator's two threads (sender + receiver), and the whole process (in `bench server` the
+  // servers run in it, so the difference is theirs; keep_awake's spinners count there too).
+  double loadgen_cpu_cores = 0;
+  double process_cpu_cores = 0;
   double mean_batch_rows = 0;  // Action.batch_rows over answered requests
   double mean_steps = 0;       // Action.steps_used over OK/DEGRADED
   std::string error;           // set when sessions could not be opened

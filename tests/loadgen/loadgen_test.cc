@@ -77,6 +77,11 @@ TEST_F(LoadgenTest, AccountsForEveryRequestOnASmallFleet) {
     CPU_ZERO(&allowed);
     ASSERT_EQ(::pthread_getaffinity_np(::pthread_self(), sizeof allowed, &allowed), 0);
     EXPECT_EQ(r.keep_awake_cpus, keep_awake ? CPU_COUNT(&allowed) : 0);
+    // The CPU shares: the generator's threads worked, the in-process server did too (the whole
+    // process used more than the generator), and nothing counts more cores than the machine has.
+    EXPECT_GT(r.loadgen_cpu_cores, 0.0);
+    EXPECT_GT(r.process_cpu_cores, r.loadgen_cpu_cores);
+    EXPECT_LE(r.process_cpu_cores, std::thread::hardware_concurrency() + 0.25);
     // Goodbyes close the sessions
     for (int i = 0; i < 200 && srv.sessions() > 0; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
