@@ -80,8 +80,14 @@ constexpr const char* kDefaultConfig = R"pb(
   # more downhill foot shift against the nose-up moment of the uphill ground force, roll-rate
   # damping, a lower swing.
   # (swing 0.119 -> 0.10 after the 10-seed table: Stoch 4 fell once in 10, match 0.79 -> 0.89.)
+  # Stoch 4 then fell on low-friction ground (static friction under 0.55: 12 of 53 such seeds
+  # within 4 s at 15 degrees; seeds 5005 and 9006 of the held-out blocks): a random search
+  # (40 candidates, 40 seeds x 6 s from 6000; confirmed on 40 x 12 s from 7000: 35/40 -> 40/40,
+  # match 0.84 -> 0.89) found a lower trunk (height 0.866) with the nose 0.9 degrees up; held out
+  # 10 x 20 s on seeds 1000 / 5000 / 9000: 10/10 each (was 10 / 9 / 9), match 0.90 / 0.91 / 0.90.
   overrides { robot: "stoch4" gait: "pace" terrain: "slope" params {
-    frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
+    frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.0689
+    height: 0.866 pitch_offset: -0.0161 } }
   overrides { robot: "stoch5" gait: "pace" terrain: "slope" params {
     frequency: 5.26 slope_shift: 1.47 swing_height: 0.10 roll_rate_gain: 0.039 foothold_gain: 0.067 } }
   # Uphill bound (random search per robot: 2 seeds x 8 s from seed 5000 to screen, 6 x 12 s from

@@ -115,11 +115,14 @@ TEST_F(ExpertControllerTest, GainEquivalentTargetsGiveTheScaledTorqueAtTheDescri
 // +0.010; Stoch 4 bound up 0.135, -0.062; Stoch 5 pronk 0.065, +0.028; Stoch 5 bound 0.106,
 // -0.015. The rule before (every foot over 5 %): 0.016, 0.211, 0.035, 0.061, 0.082, 0.274, 0.240
 // (models/policies/README.md, "v10 candidates"). Each case's bound is its measured figure plus
-// about a third, so a change that degrades the estimate fails.
+// about a third, so a change that degrades the estimate fails. Stoch 4 pace up moved to 0.041,
+// -0.006 (bound 0.040 -> 0.055) with the expert's retune of 2026-12-25 (a trunk 13 % lower, the
+// nose 0.9 degrees up: sim/experts/results/stoch4_pace_slope_search/), the estimator unchanged:
+// a different motion, not a worse estimate of the same one.
 TEST_F(ExpertControllerTest, ObservationVelocityEstimateTracksTheTrueVelocity) {
   struct Case { const char* robot; Gait gait; double slope, bound; };
   for (const Case& c : {Case{"go1", Gait::kTrot, 0, 0.022}, Case{"go1", Gait::kBound, 0, 0.10},
-                        Case{"stoch4", Gait::kTrot, 15, 0.039}, Case{"stoch4", Gait::kPace, 15, 0.040},
+                        Case{"stoch4", Gait::kTrot, 15, 0.039}, Case{"stoch4", Gait::kPace, 15, 0.055},
                         Case{"stoch4", Gait::kBound, 15, 0.18}, Case{"stoch5", Gait::kPronk, 0, 0.087},
                         Case{"stoch5", Gait::kBound, 0, 0.14}}) {
     sim::EpisodeConfig cfg;
