@@ -1,28 +1,33 @@
 #!/usr/bin/env bash
-# Regenerates the shipped policies (v11, observation layout 3, 2026-12-25; issue 13;
+# Regenerates the shipped policies (v12, observation layout 3, 2026-12-25; issue 13;
 # models/policies/README.md): session 12's "S" recipe with the trunk-velocity estimate of
-# proto/leg_kinematics.h (the code the daemons run), a third stage on Go1 bound uphill, its BC,
-# and the zero-shot model. (This file was make_layout3.sh; the v8 recipe is make_layout2.sh.)
+# proto/leg_kinematics.h (the code the daemons run), three more stages on the cells the last
+# model missed, its BC, and the zero-shot model. (The v8 recipe is make_layout2.sh.)
 #   data:    v9.mdds = 600k samples (trot, pace with 0.3 of the slopes downhill, then pronk,
 #            bound; DART 0.02, 5 % held ticks), s4.mdds = v9.mdds + Stoch 4 uphill 10-16 degrees
 #            (100k more, seed 45), g1.mdds = s4.mdds + Go1 bound uphill 10-16 degrees (50k more,
-#            seed 46)
-#   default: 48,000 steps from scratch on v9.mdds (x0 prediction, lr 1e-3 + EMA), 16,000 more on
-#            s4.mdds (`--init`; default_stage2.model = v10), 16,000 more on g1.mdds (`--init`; v11)
+#            seed 46), t4.mdds = g1.mdds + Go1 bound turning on flat ground (50k, seed 47),
+#            Stoch 4 pace uphill (75k, seed 48) and Go1 pronk uphill (30k, seed 49)
+#   default: 48,000 steps from scratch on v9.mdds (x0 prediction, lr 1e-3 + EMA), then 16,000
+#            more on each of s4.mdds (default_stage2.model = v10), g1.mdds (default_stage3 = v11)
+#            and t4.mdds (default.model = v12), each `--init` from the last
 #   bc:      the same network, data and steps (`--bc`)
 #   zero-shot: the first stage's recipe without the Stoch 4 trot cell, 16,000 steps on s4.mdds
 #   eval:    the issue's 48-cell command on seeds 1000 and 5000 for default and BC (JSON + text)
+# The shipped v12 trained its first three stages on data from the expert as it was before the
+# Stoch 4 uphill pace retune of 2026-12-25 (sim/experts/expert_controller.cc; main 3384502):
+# only t4.mdds's 75k Stoch 4 pace samples come from the retuned expert. A run from scratch
+# collects every stage with today's expert.
 # Usage: ./morphd.sh build && models/policies/make_policies.sh [WORK_DIR]  (default build/policies;
 # the binary must be a layout-3 build, the default; MORPHD=... names another)
 # STAGE=data|train1|train|eval|all (default all; train1 = the two 48k stages only). Every step is
 # resumable: collect skips what the file holds, each training run checkpoints every 1000 steps
 # and resumes from its checkpoint, a model that exists is not retrained (so a work dir holding
-# v10's default_stage2.model and bc_stage2.model, from git history at 954eb84
-# models/policies/layout3/, with empty default_stage1.model and bc_stage1.model, trains only
-# the third stages: how v11 was made), an eval whose JSON exists is not rerun. The DDPM and BC
-# chains train side by side (two processes). Time on this 2-core machine: data ~8 min, the two
-# 48k stages side by side ~60 min, each pair of 16k stages ~17 min, zero-shot ~10 min, each
-# 48-cell eval 3-5 min alone.
+# v11's models as default_stage3.model and bc_stage3.model, with empty default_stage{1,2}.model
+# and bc_stage{1,2}.model, and its g1.mdds, trains only the fourth stages: how v12 was made), an
+# eval whose JSON exists is not rerun. The DDPM and BC chains train side by side (two
+# processes). Time on this 2-core machine: data ~10 min, the two 48k stages side by side
+# ~60 min, each pair of 16k stages ~17-19 min, zero-shot ~10 min, each 48-cell eval 3-5 min alone.
 # SMOKE=1: the same pipeline at a hundredth of the data and steps, to check it end to end.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -35,8 +40,11 @@ say() { printf '[make_policies] %s\n' "$*" >&2; }
   { say "$MORPHD is not a layout-3 build ('morphd version' says: $("$MORPHD" version | grep layout))"; exit 2; }
 case "$STAGE" in data|train1|train|eval|all) ;; *) say "STAGE must be data, train1, train, eval or all, not '$STAGE'"; exit 2 ;; esac
 
-N=100000 N4=300000 NG=100000 S1=48000 S2=16000 S3=16000 SZ=16000 SEEDS=10 DUR=20
-if [ "${SMOKE:-0}" = 1 ]; then N=1000 N4=3000 NG=1000 S1=480 S2=160 S3=160 SZ=160 SEEDS=1 DUR=4; fi
+N=100000 N4=300000 NG=100000 NY=150000 NP=150000 NR=80000 S1=48000 S2=16000 S3=16000 S4=16000
+SZ=16000 SEEDS=10 DUR=20
+if [ "${SMOKE:-0}" = 1 ]; then
+  N=1000 N4=3000 NG=1000 NY=1500 NP=1500 NR=800 S1=480 S2=160 S3=160 S4=160 SZ=160 SEEDS=1 DUR=4
+fi
 mkdir -p "$WORK"
 cd "$WORK"
 
@@ -45,17 +53,28 @@ if [ "$STAGE" = data ] || [ "$STAGE" = all ]; then
     --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0.3 --seed 41
   "$MORPHD" collect --out v9.mdds --workers 2 --gaits pronk,bound --samples "$N" \
     --action_noise 0.02 --hold_probability 0.05 --downhill_fraction 0 --seed 42
-  # uphill FROM TO SEED [collect flags]: TO.mdds = a copy of the finished FROM.mdds (TO.copied
-  # says the copy is complete) + uphill 10-16 degree samples of the cells the flags name.
-  uphill() {
+  # extend FROM TO SEED [collect flags]: TO.mdds = a copy of the finished FROM.mdds (TO.copied
+  # says the copy is complete) + the samples of the cells the flags name (collect tops each
+  # cell up to --samples per robot); uphill: the same on 10-16 degree slopes up.
+  extend() {
     local from=$1 to=$2 seed=$3
     shift 3
     [ -f "$to.copied" ] || { cp "$from.mdds" "$to.mdds.tmp" && mv "$to.mdds.tmp" "$to.mdds" && touch "$to.copied"; }
-    "$MORPHD" collect --out "$to.mdds" --workers 2 --flat_fraction 0 --min_slope 10 --max_slope 16 \
-      --downhill_fraction 0 --action_noise 0.02 --hold_probability 0.05 --seed "$seed" "$@"
+    "$MORPHD" collect --out "$to.mdds" --workers 2 --action_noise 0.02 --hold_probability 0.05 \
+      --seed "$seed" "$@"
+  }
+  uphill() {
+    local from=$1 to=$2 seed=$3
+    shift 3
+    extend "$from" "$to" "$seed" --flat_fraction 0 --min_slope 10 --max_slope 16 --downhill_fraction 0 "$@"
   }
   uphill v9 s4 45 --robots stoch4 --samples "$N4"
   uphill s4 g1 46 --robots go1 --gaits bound --samples "$NG"  # the cell v10 falls in
+  # v11's failing cells on seeds 1000 (Go1 bound yaw, Stoch 4 pace up) and its closest pass
+  # (Go1 pronk up, match 0.85): turning-only Go1 bound on flat ground, and the two uphill
+  extend g1 t4 47 --robots go1 --gaits bound --samples "$NY" --flat_fraction 1 --axes wz
+  uphill g1 t4 48 --robots stoch4 --gaits pace --samples "$NP"
+  uphill g1 t4 49 --robots go1 --gaits pronk --samples "$NR"
 fi
 
 train() {  # NAME DATA STEPS [flags]
@@ -70,23 +89,24 @@ train() {  # NAME DATA STEPS [flags]
   rm -f "$name.ckpt"  # finished: the model is the result; a rerun skips it
 }
 if [ "$STAGE" = train1 ] || [ "$STAGE" = train ] || [ "$STAGE" = all ]; then
-  for f in v9.mdds s4.copied g1.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
+  for f in v9.mdds s4.copied g1.copied t4.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
   second=1
   [ "$STAGE" = train1 ] && second=0
-  chain() {  # STAGE1 STAGE2 FINAL [train flags]: v9.mdds, then s4.mdds and g1.mdds, each from the last
-    local s1=$1 s2=$2 final=$3
-    shift 3
-    train "$s1" v9.mdds "$S1" "$@"
+  chain() {  # PREFIX FINAL [train flags]: v9.mdds, then s4.mdds, g1.mdds, t4.mdds, each from the last
+    local p=$1 final=$2
+    shift 2
+    train "${p}_stage1" v9.mdds "$S1" "$@"
     [ $second = 1 ] || return 0
-    train "$s2" s4.mdds "$S2" "$@" --init "$s1.model"
-    train "$final" g1.mdds "$S3" "$@" --init "$s2.model"
+    train "${p}_stage2" s4.mdds "$S2" "$@" --init "${p}_stage1.model"
+    train "${p}_stage3" g1.mdds "$S3" "$@" --init "${p}_stage2.model"
+    train "$final" t4.mdds "$S4" "$@" --init "${p}_stage3.model"
   }
-  chain default_stage1 default_stage2 default --schedule.prediction SAMPLE &
+  chain default default --schedule.prediction SAMPLE &
   ddpm=$!
-  chain bc_stage1 bc_stage2 bc_baseline --bc &
+  chain bc bc_baseline --bc &
   bc=$!
-  wait $ddpm || { say "the DDPM chain failed (default_stage1.log, default_stage2.log, default.log)"; exit 1; }
-  wait $bc || { say "the BC chain failed (bc_stage1.log, bc_stage2.log, bc_baseline.log)"; exit 1; }
+  wait $ddpm || { say "the DDPM chain failed (default_stage{1,2,3}.log, default.log)"; exit 1; }
+  wait $bc || { say "the BC chain failed (bc_stage{1,2,3}.log, bc_baseline.log)"; exit 1; }
   [ $second = 1 ] &&
     train zero_shot_no_stoch4_trot s4.mdds "$SZ" --schedule.prediction SAMPLE --exclude stoch4:trot
 fi
