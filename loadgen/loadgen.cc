@@ -37,20 +37,19 @@ constexpr int kAhead = 64;  // datagrams sealed ahead of their send time, at mos
 constexpr int64_t kLookaheadNs = 2000000;  // ... and at most this far ahead
 constexpr int kRecvBatch = 32;  // datagrams taken per receive call, at most
 
-// The generator's one clock: CLOCK_MONOTONIC in ns, and one timer path, absolute
-// clock_nanosleep on that clock.
-int64_t NowNs() {
+// `clock` (clock_gettime) in ns.
+int64_t ClockNs(clockid_t clock) {
   timespec t;
-  ::clock_gettime(CLOCK_MONOTONIC, &t);
+  ::clock_gettime(clock, &t);
   return int64_t{t.tv_sec} * 1000000000 + t.tv_nsec;
 }
 
+// The generator's one clock: CLOCK_MONOTONIC in ns, and one timer path, absolute
+// clock_nanosleep on that clock.
+int64_t NowNs() { return ClockNs(CLOCK_MONOTONIC); }
+
 // The clock the kernel stamps a received datagram with (SO_TIMESTAMPNS).
-int64_t RealNs() {
-  timespec t;
-  ::clock_gettime(CLOCK_REALTIME, &t);
-  return int64_t{t.tv_sec} * 1000000000 + t.tv_nsec;
-}
+int64_t RealNs() { return ClockNs(CLOCK_REALTIME); }
 
 void SleepUntilNs(int64_t t) {
   const timespec ts{static_cast<time_t>(t / 1000000000), static_cast<long>(t % 1000000000)};
@@ -289,11 +288,7 @@ void Receive(int udp, const std::unordered_map<uint64_t, int>& by_session,
 
 // CPU seconds `clock` has used (CLOCK_THREAD_CPUTIME_ID: the calling thread;
 // CLOCK_PROCESS_CPUTIME_ID: every thread of the process).
-double CpuSeconds(clockid_t clock) {
-  timespec ts{};
-  ::clock_gettime(clock, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
+double CpuSeconds(clockid_t clock) { return 1e-9 * static_cast<double>(ClockNs(clock)); }
 
 // One robot's heartbeat on its control connection, without blocking (and drops what the
 // server sent there).

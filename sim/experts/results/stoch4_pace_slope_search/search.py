@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 # The random search behind the Stoch 4 uphill pace retune of 2026-12-25 (sim/experts/README.md):
-# perturbs 2-5 of the override's parameters around the shipped ones, runs `morphd eval
+# perturbs 2-5 of the override's parameters around `base` (the override as it was before the
+# retune; the built-in one is now chosen_c031.txtpb's), runs `morphd eval
 # --controller expert` on each candidate (two at a time, one worker each) and scores it on
 # survival, |vx error| and gait match over N seeds x DUR s from SEED0 (40 x 6 s from 6000: 12 of
 # them have static friction under 0.55). Usage, in a scratch folder:
