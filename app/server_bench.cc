@@ -186,7 +186,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
       "       [--max_batch 64] [--runs 3] [--retries 0] [--bisect 3] [--pin auto|on|off]\n"
       "       [--threads 1] [--patience 2] [--host_stall_ms 2] [--stall_retries 2]\n"
       "       [--jitter_s 10] [--warm_start_steps 0] [--late_shortening_stride 2]\n"
-      "       [--min_requests 3000]",
+      "       [--min_requests 3000] [--shards 1]",
       "  Capacity of the policy server (robots at 50 Hz with p99 round trip <= 10 ms and\n"
       "  < 0.1 % misses, open-loop load from the intended send time) beside the same server\n"
       "  with batching off and the batched sampler's compute roofline, for 60-step DDPM and\n"
@@ -216,6 +216,9 @@ int RunServerBench(const std::vector<std::string>& argv) {
                                       std::to_string(flags.stall_retries()));
   if (flags.threads() < 1 || flags.threads() > 64)
     return cli::UsageError(usage, "--threads must be in 1..64, got " + std::to_string(flags.threads()));
+  if (flags.shards() < 0 || flags.shards() > 64)
+    return cli::UsageError(usage, "--shards must be in 0..64 (0 = one per CPU), got " +
+                                      std::to_string(flags.shards()));
   if (!(flags.late_shortening_stride() >= 1 && flags.late_shortening_stride() <= 60))
     return cli::UsageError(usage, "--late_shortening_stride must be in [1, 60], got " +
                                       std::to_string(flags.late_shortening_stride()));
@@ -316,6 +319,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
     cfg.mutable_scheduler()->set_steps(name == "ddpm" ? 0 : 10);
     cfg.mutable_scheduler()->set_warm_start_steps(flags.warm_start_steps());
     cfg.mutable_scheduler()->set_late_shortening_stride(flags.late_shortening_stride());
+    cfg.mutable_scheduler()->set_shards(flags.shards());
     models::SampleOptions opts;
     try {
       opts = server::ResolveSampleOptions(cfg.scheduler(), *policy);
@@ -329,6 +333,7 @@ int RunServerBench(const std::vector<std::string>& argv) {
     proto::ServerBenchSampler out;
     out.set_max_batch(max_batch);
     out.set_scheduler_threads(flags.threads());
+    out.set_scheduler_shards(server::ResolveShards(cfg.scheduler()));
     std::vector<double> single;
     for (int run = 0; run < runs; ++run) {
       const auto run_t0 = Clock::now();

@@ -1,5 +1,7 @@
 #include "server/scheduler.h"
 
+#include <sched.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -32,7 +34,7 @@ models::SampleOptions ResolveSampleOptions(const proto::SchedulerConfig& c,
   }
 }
 
-Scheduler::Scheduler(const proto::SchedulerConfig& config,
+BatchScheduler::BatchScheduler(const proto::SchedulerConfig& config,
                      std::shared_ptr<const models::Policy> policy, Metrics* metrics,
                      ReplySink* sink)
     : config_(config), metrics_(metrics), sink_(sink), max_batch_(config.max_batch()) {
@@ -72,9 +74,9 @@ Scheduler::Scheduler(const proto::SchedulerConfig& config,
   SwapPolicy(std::move(policy));
 }
 
-Scheduler::~Scheduler() { Stop(); }
+BatchScheduler::~BatchScheduler() { Stop(); }
 
-void Scheduler::Start() {
+void BatchScheduler::Start() {
   thread_ = std::thread([this] { Loop(); });
   // Return once the loop has stamped its first beat, so that a server is live (/healthz) as
   // soon as Start returns; a loaded machine could otherwise answer 503 "scheduler thread not
@@ -85,34 +87,40 @@ void Scheduler::Start() {
     std::this_thread::sleep_for(std::chrono::microseconds(200));
 }
 
-bool Scheduler::Submit(Request& r) {
+bool BatchScheduler::Submit(Request& r) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stop_ || ring_count_ == ring_.size()) return false;
     ring_[(ring_head_ + ring_count_) % ring_.size()] = std::move(r);
     ++ring_count_;
-    metrics_->queued.store(static_cast<int64_t>(ring_count_), std::memory_order_relaxed);
+    metrics_->queued.fetch_add(1, std::memory_order_relaxed);
   }
   cv_.notify_one();
   return true;
 }
 
-bool Scheduler::PopQueued(Request* out) {
+bool BatchScheduler::PopQueued(Request* out) {
   if (ring_count_ == 0) return false;
   *out = std::move(ring_[ring_head_]);
   ring_[ring_head_].session.reset();
   ring_head_ = (ring_head_ + 1) % ring_.size();
   --ring_count_;
-  metrics_->queued.store(static_cast<int64_t>(ring_count_), std::memory_order_relaxed);
+  metrics_->queued.fetch_sub(1, std::memory_order_relaxed);
   return true;
 }
 
-int Scheduler::queued() const {
+void BatchScheduler::SetInFlight(int n) {
+  // The metrics gauge is shared by every shard of a pool: it moves by this shard's change.
+  const int before = in_flight_.exchange(n, std::memory_order_relaxed);
+  metrics_->in_flight.fetch_add(n - before, std::memory_order_relaxed);
+}
+
+int BatchScheduler::queued() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return static_cast<int>(ring_count_);
 }
 
-void Scheduler::Reload(std::shared_ptr<const models::Policy> p) {
+void BatchScheduler::Reload(std::shared_ptr<const models::Policy> p) {
   if (!p) throw ConfigError("reload: no policy");
   ResolveSampleOptions(config_, *p);  // throws if the config does not fit
   {
@@ -122,7 +130,7 @@ void Scheduler::Reload(std::shared_ptr<const models::Policy> p) {
   cv_.notify_one();
 }
 
-void Scheduler::Stop() {
+void BatchScheduler::Stop() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stop_ = true;
@@ -131,24 +139,24 @@ void Scheduler::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-std::shared_ptr<const models::Policy> Scheduler::policy() const {
+std::shared_ptr<const models::Policy> BatchScheduler::policy() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return serving_;
 }
 
-models::SampleOptions Scheduler::options() const {
+models::SampleOptions BatchScheduler::options() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return serving_options_;
 }
 
-double Scheduler::PredictIterationUs(int rows) const {
+double BatchScheduler::PredictIterationUs(int rows) const {
   std::lock_guard<std::mutex> lock(published_mu_);
   if (published_iter_us_.size() < 2) return 0;
   rows = std::clamp(rows, 1, static_cast<int>(published_iter_us_.size()) - 1);
   return published_iter_us_[rows];
 }
 
-Scheduler::Decisions Scheduler::decisions() const {
+BatchScheduler::Decisions BatchScheduler::decisions() const {
   Decisions d;
   d.held = held_.load(std::memory_order_relaxed);
   d.joined_shortened = joined_shortened_.load(std::memory_order_relaxed);
@@ -161,20 +169,20 @@ Scheduler::Decisions Scheduler::decisions() const {
   return d;
 }
 
-int Scheduler::ChooseThreads(int rows) {
+int BatchScheduler::ChooseThreads(int rows) {
   if (threads_ <= 1 || rows < 32) return 1;
   const int fast = cost_[1].StepUs(rows) < cost_[0].StepUs(rows) ? 1 : 0;
   const bool explore = ++explore_[rows] % kExplore == 0;
   return (explore ? 1 - fast : fast) ? threads_ : 1;
 }
 
-double Scheduler::IterUs(int rows) const {
+double BatchScheduler::IterUs(int rows) const {
   const double one = cost_[0].IterationUs(rows);
   if (threads_ <= 1 || rows < 32) return one;
   return std::min(one, cost_[1].IterationUs(rows));
 }
 
-void Scheduler::Publish() {
+void BatchScheduler::Publish() {
   std::lock_guard<std::mutex> lock(published_mu_);
   published_iter_us_.resize(max_batch_ + 1);
   for (int b = 1; b <= max_batch_; ++b) published_iter_us_[b] = IterUs(b);
@@ -182,7 +190,7 @@ void Scheduler::Publish() {
   published_multi_ = multi_thread_iterations_;
 }
 
-void Scheduler::SwapPolicy(std::shared_ptr<const models::Policy> p) {
+void BatchScheduler::SwapPolicy(std::shared_ptr<const models::Policy> p) {
   // Only with no row in flight: the workspace is tied to its policy.
   options_ = ResolveSampleOptions(config_, *p);
   full_steps_ = p->is_diffusion() ? options_.steps : 1;
@@ -198,7 +206,7 @@ void Scheduler::SwapPolicy(std::shared_ptr<const models::Policy> p) {
   serving_options_ = options_;
 }
 
-void Scheduler::Calibrate() {
+void BatchScheduler::Calibrate() {
   // Time one StepRows pass at batch sizes 1, 2, 4, ... max_batch (best of 3) and BeginRow, on
   // a neutral input; interpolate linearly in between. Takes a few ms.
   obs::PolicyInput in;
@@ -268,7 +276,7 @@ void Scheduler::Calibrate() {
              policy_->identity(), begin_us_, base_us[0][1], base_us[0][max_batch_], max_batch_);
 }
 
-void Scheduler::Answer(const Request& r, proto::ActionStatus status, const std::string& detail) {
+void BatchScheduler::Answer(const Request& r, proto::ActionStatus status, const std::string& detail) {
   proto::Action a;
   a.set_sequence(r.sequence);
   a.set_status(status);
@@ -281,7 +289,7 @@ void Scheduler::Answer(const Request& r, proto::ActionStatus status, const std::
   sink_->SendAction(*r.session, r.reply_to, a);
 }
 
-void Scheduler::Admit(Clock::time_point now) {
+void BatchScheduler::Admit(Clock::time_point now) {
   // The rows in flight, as the per-iteration time they tolerate (scheduler_rule.h).
   // A row left on its full schedule though predicted to miss (PlanRow's deferral,
   // late_stride > 1) counts with the steps it is sure to get, as if it had been shortened.
@@ -343,11 +351,10 @@ void Scheduler::Admit(Clock::time_point now) {
     r.steps_done = 0;
     active_.push_back(row);
   }
-  in_flight_.store(static_cast<int>(active_.size()), std::memory_order_relaxed);
-  metrics_->in_flight.store(static_cast<int64_t>(active_.size()), std::memory_order_relaxed);
+  SetInFlight(static_cast<int>(active_.size()));
 }
 
-void Scheduler::Plan(Clock::time_point now) {
+void BatchScheduler::Plan(Clock::time_point now) {
   if (!rule_.degrade) return;
   const double iter = IterUs(static_cast<int>(active_.size()));
   for (int row : active_) {
@@ -368,7 +375,7 @@ void Scheduler::Plan(Clock::time_point now) {
   }
 }
 
-void Scheduler::FinishDone() {
+void BatchScheduler::FinishDone() {
   const int batch = static_cast<int>(active_.size());
   for (size_t i = 0; i < active_.size();) {
     const int row = active_[i];
@@ -388,6 +395,7 @@ void Scheduler::FinishDone() {
       a.set_status(r.degraded ? proto::ACTION_DEGRADED : proto::ACTION_OK);
       for (float v : act) a.add_joint_targets(v);
       s.actions.fetch_add(1, std::memory_order_relaxed);
+      answered_.fetch_add(1, std::memory_order_relaxed);
       if (r.degraded) s.degraded.fetch_add(1, std::memory_order_relaxed);
       if (r.deferred && !r.degraded) deferred_whole_.fetch_add(1, std::memory_order_relaxed);
     } else {
@@ -414,11 +422,10 @@ void Scheduler::FinishDone() {
     active_[i] = active_.back();
     active_.pop_back();
   }
-  in_flight_.store(static_cast<int>(active_.size()), std::memory_order_relaxed);
-  metrics_->in_flight.store(static_cast<int64_t>(active_.size()), std::memory_order_relaxed);
+  SetInFlight(static_cast<int>(active_.size()));
 }
 
-void Scheduler::Loop() {
+void BatchScheduler::Loop() {
   auto logger = log::Get("scheduler");
   const auto beat = [this] {
     beat_us_.store(std::chrono::duration_cast<std::chrono::microseconds>(
@@ -449,7 +456,6 @@ void Scheduler::Loop() {
     if (next) {
       const std::string old_id = policy_->identity();
       SwapPolicy(std::move(next));
-      metrics_->model_reloads.fetch_add(1, std::memory_order_relaxed);
       logger->info("model reloaded: {} -> {}", old_id, policy_->identity());
       if (on_reload_) on_reload_(policy_->identity());
     }
@@ -494,8 +500,110 @@ void Scheduler::Loop() {
       Publish();
     }
   }
-  in_flight_.store(0);
+  SetInFlight(0);
   beat_us_.store(0);
+}
+
+}  // namespace morphd::server
+
+namespace morphd::server {
+
+int ResolveShards(const proto::SchedulerConfig& config) {
+  const int asked = config.shards();
+  if (asked < 0 || asked > 64)
+    throw ConfigError("scheduler.shards must be in 0..64 (0 = one per CPU), got " +
+                      std::to_string(asked));
+  if (asked > 0) return asked;
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) != 0) return 1;
+  return std::clamp(CPU_COUNT(&set), 1, 64);
+}
+
+Scheduler::Scheduler(const proto::SchedulerConfig& config,
+                     std::shared_ptr<const models::Policy> policy, Metrics* metrics,
+                     ReplySink* sink)
+    : metrics_(metrics) {
+  const int n = ResolveShards(config);
+  shards_.reserve(n);
+  for (int i = 0; i < n; ++i)
+    shards_.push_back(std::make_unique<BatchScheduler>(config, policy, metrics, sink));
+  for (auto& s : shards_)
+    s->SetReloadCallback([this](const std::string& identity) {
+      // Runs on each shard's thread after its swap; tell the robots once, when every shard
+      // serves the new model (a shard that skipped an identity, two reloads in a row,
+      // completes only the later one).
+      std::function<void(const std::string&)> cb;
+      {
+        std::lock_guard<std::mutex> lock(reload_mu_);
+        auto it = std::find_if(swapped_.begin(), swapped_.end(),
+                               [&](const auto& e) { return e.first == identity; });
+        if (it == swapped_.end()) it = swapped_.insert(swapped_.end(), {identity, 0});
+        if (++it->second < shards()) return;
+        swapped_.erase(it);
+        cb = on_reload_;
+      }
+      metrics_->model_reloads.fetch_add(1, std::memory_order_relaxed);
+      if (cb) cb(identity);
+    });
+}
+
+Scheduler::~Scheduler() { Stop(); }
+
+void Scheduler::SetReloadCallback(std::function<void(const std::string&)> cb) {
+  std::lock_guard<std::mutex> lock(reload_mu_);
+  on_reload_ = std::move(cb);
+}
+
+void Scheduler::Start() {
+  for (auto& s : shards_) s->Start();
+}
+
+int Scheduler::AssignShard() const {
+  return static_cast<int>(next_shard_.fetch_add(1, std::memory_order_relaxed) % shards_.size());
+}
+
+bool Scheduler::Submit(Request& r) {
+  const size_t i = r.session ? static_cast<size_t>(r.session->shard) % shards_.size() : 0;
+  return shards_[i]->Submit(r);
+}
+
+void Scheduler::Reload(std::shared_ptr<const models::Policy> policy) {
+  // The first shard checks the config against the new policy and throws before any shard
+  // changes; the others then take the same check.
+  for (auto& s : shards_) s->Reload(policy);
+}
+
+void Scheduler::Stop() {
+  for (auto& s : shards_) s->Stop();
+}
+
+int Scheduler::in_flight() const {
+  int n = 0;
+  for (const auto& s : shards_) n += s->in_flight();
+  return n;
+}
+
+int Scheduler::queued() const {
+  int n = 0;
+  for (const auto& s : shards_) n += s->queued();
+  return n;
+}
+
+int64_t Scheduler::last_beat_us() const {
+  int64_t oldest = 0;
+  for (const auto& s : shards_) {
+    const int64_t b = s->last_beat_us();
+    if (b == 0) return 0;
+    oldest = oldest == 0 ? b : std::min(oldest, b);
+  }
+  return oldest;
+}
+
+Scheduler::Decisions Scheduler::decisions() const {
+  Decisions d;
+  for (const auto& s : shards_) d += s->decisions();
+  return d;
 }
 
 }  // namespace morphd::server

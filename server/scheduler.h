@@ -1,4 +1,7 @@
-// The scheduler: the one owner of the batch (a models::Workspace). Continuous batching per
+// The scheduler. A BatchScheduler is one shard: the one owner of its batch (a models::Workspace)
+// and its thread. Scheduler (at the end) is what the server holds: scheduler.shards of them,
+// each robot's requests going to the shard its session was given at set-up (round robin), so
+// that the batching uses one core per shard. Within a shard: continuous batching per
 // denoising step: every iteration advances all in-flight rows together in one StepRows call,
 // each row with its own robot's conditioning and its own step index; requests waiting in the
 // queue join at the next iteration; finished rows are answered at once.
@@ -69,15 +72,16 @@ class ReplySink {
 models::SampleOptions ResolveSampleOptions(const proto::SchedulerConfig& config,
                                            const models::Policy& policy);
 
-class Scheduler {
+class BatchScheduler {
  public:
-  Scheduler(const proto::SchedulerConfig& config, std::shared_ptr<const models::Policy> policy,
+  BatchScheduler(const proto::SchedulerConfig& config, std::shared_ptr<const models::Policy> policy,
             Metrics* metrics, ReplySink* sink);
-  ~Scheduler();
-  Scheduler(const Scheduler&) = delete;
-  Scheduler& operator=(const Scheduler&) = delete;
+  ~BatchScheduler();
+  BatchScheduler(const BatchScheduler&) = delete;
+  BatchScheduler& operator=(const BatchScheduler&) = delete;
 
-  // Called on the scheduler thread after a reload took effect (identity of the new model).
+  // Called on the scheduler thread after a reload took effect (identity of the new model);
+  // Scheduler counts the reload in the metrics when every shard has swapped.
   void SetReloadCallback(std::function<void(const std::string&)> cb) { on_reload_ = std::move(cb); }
   void Start();
   // Takes the request unless the queue is full (then returns false and leaves `r` intact).
@@ -93,6 +97,8 @@ class Scheduler {
   int max_batch() const { return max_batch_; }
   int in_flight() const { return in_flight_.load(std::memory_order_relaxed); }
   int queued() const;
+  // Rows answered with an action so far (OK or DEGRADED), of this shard.
+  uint64_t rows_answered() const { return answered_.load(std::memory_order_relaxed); }
   // Liveness: the scheduler thread stamps this at least every 100 ms while it runs (waiting
   // idle or batching); 0 before Start and after Stop. Steady clock, us since its epoch.
   int64_t last_beat_us() const { return beat_us_.load(std::memory_order_relaxed); }
@@ -112,6 +118,12 @@ class Scheduler {
               rows_shortened - before.rows_shortened, stalls - before.stalls,
               multi_thread_iterations - before.multi_thread_iterations,
               deferred - before.deferred, deferred_whole - before.deferred_whole};
+    }
+    Decisions& operator+=(const Decisions& o) {
+      held += o.held, joined_shortened += o.joined_shortened, rows_shortened += o.rows_shortened;
+      stalls += o.stalls, multi_thread_iterations += o.multi_thread_iterations;
+      deferred += o.deferred, deferred_whole += o.deferred_whole;
+      return *this;
     }
   };
   Decisions decisions() const;
@@ -134,6 +146,7 @@ class Scheduler {
   void FinishDone();
   void Answer(const Request& r, proto::ActionStatus status, const std::string& detail);
   bool PopQueued(Request* out);  // under mutex_
+  void SetInFlight(int n);       // in_flight_ and this shard's part of the metrics gauge
 
   proto::SchedulerConfig config_;
   Metrics* metrics_;
@@ -169,6 +182,7 @@ class Scheduler {
   int since_publish_ = 0;
   std::atomic<uint64_t> held_{0}, joined_shortened_{0}, rows_shortened_{0};
   std::atomic<uint64_t> deferred_{0}, deferred_whole_{0};
+  std::atomic<uint64_t> answered_{0};
 
   // Shared with the submitting threads, under mutex_.
   mutable std::mutex mutex_;
@@ -184,5 +198,55 @@ class Scheduler {
   std::atomic<int64_t> beat_us_{0};
   std::thread thread_;
 };
+
+// The server's scheduler: `shards` BatchSchedulers (SchedulerConfig.shards; 0 = one per CPU
+// the process may use), each with its own thread, workspace of max_batch rows and queue of
+// queue_limit, serving the sessions AssignShard gave it (round robin at session set-up). The
+// shards share nothing but the policy and the metrics, so capacity grows with cores; each
+// shard keeps the single-shard deadline rule above over its own rows. Same interface as one
+// shard: accessors sum (in_flight, queued, decisions) or take the oldest (last_beat_us); a
+// reload goes to every shard and the callback runs once, when the last shard has swapped.
+// Thread-safety and errors as BatchScheduler.
+class Scheduler {
+ public:
+  Scheduler(const proto::SchedulerConfig& config, std::shared_ptr<const models::Policy> policy,
+            Metrics* metrics, ReplySink* sink);
+  ~Scheduler();
+  Scheduler(const Scheduler&) = delete;
+  Scheduler& operator=(const Scheduler&) = delete;
+  using Decisions = BatchScheduler::Decisions;
+
+  void SetReloadCallback(std::function<void(const std::string&)> cb);
+  void Start();
+  // The shard a new session's requests go to (round robin); store it in Session::shard.
+  int AssignShard() const;
+  // To the shard of r.session (shard index modulo shards()).
+  bool Submit(Request& r);
+  void Reload(std::shared_ptr<const models::Policy> policy);
+  void Stop();
+
+  int shards() const { return static_cast<int>(shards_.size()); }
+  BatchScheduler& shard(int i) { return *shards_[i]; }
+  std::shared_ptr<const models::Policy> policy() const { return shards_[0]->policy(); }
+  models::SampleOptions options() const { return shards_[0]->options(); }
+  int max_batch() const { return shards_[0]->max_batch(); }  // per shard
+  int in_flight() const;
+  int queued() const;
+  int64_t last_beat_us() const;  // the oldest beat of the shards (0 if one is not running)
+  double PredictIterationUs(int rows) const { return shards_[0]->PredictIterationUs(rows); }
+  Decisions decisions() const;
+
+ private:
+  Metrics* metrics_;
+  std::vector<std::unique_ptr<BatchScheduler>> shards_;
+  std::function<void(const std::string&)> on_reload_;
+  std::mutex reload_mu_;
+  std::vector<std::pair<std::string, int>> swapped_;  // identity, shards swapped to it
+  mutable std::atomic<uint32_t> next_shard_{0};
+};
+
+// What scheduler.shards resolves to: itself when >= 1, else the CPUs this process may run on
+// (sched_getaffinity), at least 1. Throws ConfigError when negative or over 64.
+int ResolveShards(const proto::SchedulerConfig& config);
 
 }  // namespace morphd::server

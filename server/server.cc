@@ -287,10 +287,11 @@ void Server::Start() {
     threads_.emplace_back([this] { io_.run(); });
   const auto tls = core_.Tls();
   log::Get("server")->info(
-      "serving {} on tcp {} udp {} metrics {} ({} net threads, max batch {}, control plane {})",
+      "serving {} on tcp {} udp {} metrics {} ({} net threads, {} scheduler shard{} of max batch {}, "
+      "control plane {})",
       core_.scheduler->policy()->identity(), tcp_port_, core_.udp_port,
       metrics_port_ ? std::to_string(metrics_port_) : std::string("off"), core_.config.net_threads(),
-      core_.scheduler->max_batch(),
+      core_.scheduler->shards(), core_.scheduler->shards() == 1 ? "" : "s", core_.scheduler->max_batch(),
       tls ? "TLS 1.3, " + std::to_string(tls->allow.robot_size()) + " robots allowed"
           : std::string("PLAINTEXT"));
   if (!tls && !acceptor_.local_endpoint().address().is_loopback())

@@ -48,6 +48,7 @@ struct Session {
   std::string client_name;
   std::string robot_name;
   double deadline_ms = 0;  // granted
+  int shard = 0;           // the scheduler shard its requests go to (Scheduler::AssignShard)
   // True when the robot asked for less than the server's deadline: its misses are its own
   // and never move the server state that every robot is told (Server::WatchLoad).
   bool own_deadline = false;

@@ -57,8 +57,8 @@ spec:
           # CPU pinning: requests == limits with whole CPUs makes the pod Guaranteed; on nodes
           # whose kubelet runs `--cpu-manager-policy=static` (and, better,
           # `--topology-manager-policy=single-numa-node` and `--reserved-cpus` for the system),
-          # it then gets 2 exclusive cores: one for the scheduler thread (the batched sampler),
-          # one for the network thread. No CPU limit below a whole core: CFS throttling in a
+          # it then gets 2 exclusive cores: the two scheduler shards (server.txtpb shards: 2,
+          # one batch each) and the network thread share them. No CPU limit below a whole core: CFS throttling in a
           # 100 ms period turns into missed 8 ms deadlines. Memory: the model and the batch are
           # a few MB; 512 Mi leaves room for 256 sessions.
           resources:

@@ -129,6 +129,75 @@ TEST_F(ServerTest, TwoSchedulerThreadsGiveTheSameActions) {
   EXPECT_EQ(server_->metrics().replies(proto::ACTION_OK), 80u);
 }
 
+TEST_F(ServerTest, TwoShardsSplitTheRobotsAndGiveTheSameActions) {
+  // scheduler.shards 2: two batch schedulers, the sessions dealt round robin; every robot gets
+  // the action of the direct sampler call whichever shard serves it, both shards serve half,
+  // and the shared gauges come back to zero.
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_shards(2);
+  StartServer(cfg);
+  ASSERT_EQ(server_->scheduler().shards(), 2);
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (int i = 0; i < 10; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  const auto opts = server_->scheduler().options();
+  for (uint64_t seq = 1; seq <= 2; ++seq) {
+    std::vector<proto::Observation> sent;
+    for (size_t i = 0; i < clients.size(); ++i) {
+      sent.push_back(RandomObservation(seq, 1000 * seq + i));
+      clients[i]->SendObservation(sent.back());
+    }
+    for (size_t i = 0; i < clients.size(); ++i) {
+      auto a = clients[i]->ReadAction();
+      ASSERT_TRUE(a) << "no reply for robot " << i << " seq " << seq;
+      ASSERT_EQ(a->status(), proto::ACTION_OK) << a->detail();
+      const auto want =
+          DirectAction(*policy_, opts, clients[i]->session_id(), sent[i], testing::Go1Profile());
+      for (int j = 0; j < 12; ++j)
+        EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5) << "robot " << i << " joint " << j;
+    }
+  }
+  EXPECT_EQ(server_->scheduler().shard(0).rows_answered(), 10u);
+  EXPECT_EQ(server_->scheduler().shard(1).rows_answered(), 10u);
+  EXPECT_EQ(server_->metrics().replies(proto::ACTION_OK), 20u);
+  // A shard updates the gauge just after its last send: give it a moment
+  for (int i = 0; i < 200 && server_->metrics().in_flight.load() != 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(server_->metrics().in_flight.load(), 0);
+  EXPECT_EQ(server_->metrics().queued.load(), 0);
+}
+
+TEST_F(ServerTest, HotReloadWithTwoShardsTellsTheRobotsOnce) {
+  // Both shards swap; the robots get one notice, the metrics count one reload, and the
+  // sessions of either shard are then served by the new model.
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_shards(2);
+  StartServer(cfg, /*model_seed=*/7);
+  auto c0 = Connect(testing::Stoch4Profile());
+  auto c1 = Connect(testing::Stoch4Profile());
+  auto next = RandomPolicy(8);
+  server_->Reload(next);
+  for (auto* c : {c0.get(), c1.get()}) {
+    auto n = c->ReadFrame(3000);
+    ASSERT_TRUE(n && n->has_notice()) << (n ? n->DebugString() : "nothing");
+    EXPECT_EQ(n->notice().model_identity(), next->identity());
+    EXPECT_FALSE(c->ReadFrame(300)) << "a second notice";
+  }
+  EXPECT_EQ(server_->metrics().model_reloads.load(), 1u);
+  EXPECT_EQ(server_->scheduler().shard(0).policy()->identity(), next->identity());
+  EXPECT_EQ(server_->scheduler().shard(1).policy()->identity(), next->identity());
+  const auto opts = server_->scheduler().options();
+  for (auto* c : {c0.get(), c1.get()}) {
+    const auto o = RandomObservation(1, 21);
+    c->SendObservation(o);
+    auto a = c->ReadAction();
+    ASSERT_TRUE(a && a->status() == proto::ACTION_OK);
+    const auto want = DirectAction(*next, opts, c->session_id(), o, testing::Stoch4Profile());
+    for (int j = 0; j < 12; ++j) EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5);
+  }
+  EXPECT_EQ(server_->scheduler().shard(0).rows_answered(), 1u);
+  EXPECT_EQ(server_->scheduler().shard(1).rows_answered(), 1u);
+}
+
 TEST_F(ServerTest, DdimServesItsStepsAndMatchesTheSampler) {
   auto cfg = TestConfig();
   cfg.mutable_scheduler()->set_sampler("ddim");
@@ -646,6 +715,16 @@ TEST_F(ServerTest, BadConfigIsRefusedWithTheFieldName) {
     ADD_FAILURE() << "accepted drain_timeout_ms -1";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("drain_timeout_ms"), std::string::npos);
+  }
+  for (int shards : {-1, 65}) {
+    cfg = TestConfig();
+    cfg.mutable_scheduler()->set_shards(shards);
+    try {
+      Server s(cfg, RandomPolicy(1));
+      ADD_FAILURE() << "accepted scheduler.shards " << shards;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("scheduler.shards"), std::string::npos) << e.what();
+    }
   }
   for (double stride : {0.5, 61.0, std::nan("")}) {
     cfg = TestConfig();
