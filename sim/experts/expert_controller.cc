@@ -25,7 +25,7 @@ constexpr const char* kDefaultConfig = R"pb(
     pitch_rate_gain: 0.0 roll_rate_gain: 0.0 height: 1.0 slope_shift: 1.0 lead: 0.02
     foothold_gain: 0.03 lateral_foothold_gain: 0.08 velocity_integral_gain: 2.0
     pitch_offset: 0.0 touchdown_depth: 0.0 swing_roll_compensation: 1.0
-    swing_pitch_compensation: 1.0 stance_width: 1.0
+    swing_pitch_compensation: 1.0 stance_width: 1.0 yaw_feedforward: 1.0
   }
   trot { frequency: 3.0 }
   pace { frequency: 5.0 stance_width: 0.5 }
@@ -72,6 +72,13 @@ constexpr const char* kDefaultConfig = R"pb(
   # 7000: flat vx 0.470 / match 0.919, lateral 0.299 / 0.923, yaw 0.474 / 0.922) found a slower,
   # higher-stepping bound with pitch-rate damping and the nose 3.4 degrees up.
   overrides { robot: "go1" gait: "bound" terrain: "flat" params { push: 0.06 } }
+  # Go1 turns through its yaw integral, which a policy cannot observe: with the integral off, a
+  # 0.5 rad/s command turned trot 0.22, pronk 0.24, pace 0.23 and bound -0.03 rad/s (10 x 20 s
+  # from seed 1000). A feedforward of 2 (bound 4.5; a sweep of 4 x 12 s) turns 0.49 / 0.47 / 0.45
+  # / 0.50 without it, so the integral is left only the residual: with it, 0.50 / 0.50 / 0.50 /
+  # 0.51 (was 0.49 / 0.50 / 0.49 / 0.45; 10 x 20 s, 2026-12-25).
+  overrides { robot: "go1" gait: "" params { yaw_feedforward: 2.0 } }
+  overrides { robot: "go1" gait: "bound" params { yaw_feedforward: 4.5 } }
   overrides { robot: "stoch5" gait: "bound" terrain: "flat" params {
     frequency: 4.644 push: 0.04378 push_start: 0.248 swing_height: 0.1935 height: 0.8284
     pitch_offset: -0.06 pitch_rate_gain: 0.009705 foothold_gain: 0.05136 lead: 0.03038
@@ -285,7 +292,7 @@ ExpertController::Tick ExpertController::BeginTick(const sim::SensorReading& r,
   yaw_integral_ += config_.yaw_integral_gain() * (f.wz_cmd - f.wz_meas) * dt_;
   yaw_integral_ = std::clamp(yaw_integral_, -2 * lim, 2 * lim);
   f.v_sweep = f.v_cmd + vel_integral_;
-  f.w_sweep = f.wz_cmd + yaw_integral_;
+  f.w_sweep = P.yaw_feedforward() * f.wz_cmd + yaw_integral_;
 
   // Desired frame: parallel to the terrain, heading = measured yaw. Downhill direction and the
   // weight each stance leg carries, in that frame.
