@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates the shipped policies (v12, observation layout 3, 2026-12-25; issue 13;
+# Regenerates the shipped policies (v13, observation layout 3, 2026-12-25; issue 13;
 # models/policies/README.md): session 12's "S" recipe with the trunk-velocity estimate of
 # proto/leg_kinematics.h (the code the daemons run), three more stages on the cells the last
 # model missed, its BC, and the zero-shot model. (The v8 recipe is make_layout2.sh.)
@@ -7,27 +7,34 @@
 #            bound; DART 0.02, 5 % held ticks), s4.mdds = v9.mdds + Stoch 4 uphill 10-16 degrees
 #            (100k more, seed 45), g1.mdds = s4.mdds + Go1 bound uphill 10-16 degrees (50k more,
 #            seed 46), t4.mdds = g1.mdds + Go1 bound turning on flat ground (50k, seed 47),
-#            Stoch 4 pace uphill (75k, seed 48) and Go1 pronk uphill (30k, seed 49)
+#            Stoch 4 pace uphill (75k, seed 48) and Go1 pronk uphill (30k, seed 49), t7.mdds =
+#            t4.mdds + Go1 turning in every gait (trot, pronk, pace 40k each, bound 100k; seeds
+#            51-54) from the expert with the yaw feedforward
 #   default: 48,000 steps from scratch on v9.mdds (x0 prediction, lr 1e-3 + EMA), then 16,000
 #            more on each of s4.mdds (default_stage2.model = v10), g1.mdds (default_stage3 = v11)
-#            and t4.mdds (default.model = v12), each `--init` from the last
+#            and t4.mdds (default_stage4 = v12), then 8,000 on t7.mdds (default.model = v13),
+#            each `--init` from the last
 #   bc:      the same network, data and steps (`--bc`)
 #   zero-shot: the first stage's recipe without the Stoch 4 trot cell, 16,000 steps on s4.mdds
 #   eval:    the issue's 48-cell command on seeds 1000 and 5000 for default and BC (JSON + text)
-# The shipped v12 trained its first three stages on data from the expert as it was before the
+# The shipped v13 trained its first three stages on data from the expert as it was before the
 # Stoch 4 uphill pace retune of 2026-12-25 (sim/experts/expert_controller.cc; main 3384502):
-# only t4.mdds's 75k Stoch 4 pace samples come from the retuned expert. A run from scratch
-# collects every stage with today's expert.
+# only t4.mdds's 75k Stoch 4 pace samples come from the retuned expert; and its first four
+# stages' Go1 turning samples from the expert before the Go1 yaw feedforward (main eff4c57),
+# t7.mdds's 220k from the one with it. A run from scratch collects every stage with today's
+# expert.
 # Usage: ./morphd.sh build && models/policies/make_policies.sh [WORK_DIR]  (default build/policies;
 # the binary must be a layout-3 build, the default; MORPHD=... names another)
 # STAGE=data|train1|train|eval|all (default all; train1 = the two 48k stages only). Every step is
 # resumable: collect skips what the file holds, each training run checkpoints every 1000 steps
 # and resumes from its checkpoint, a model that exists is not retrained (so a work dir holding
 # v11's models as default_stage3.model and bc_stage3.model, with empty default_stage{1,2}.model
-# and bc_stage{1,2}.model, and its g1.mdds, trains only the fourth stages: how v12 was made), an
+# and bc_stage{1,2}.model, and its g1.mdds, trains only the fourth stages: how v12 was made;
+# v12's models as default_stage4.model and bc_stage4.model, and its t4.mdds: how v13 was made), an
 # eval whose JSON exists is not rerun. The DDPM and BC chains train side by side (two
 # processes). Time on this 2-core machine: data ~10 min, the two 48k stages side by side
-# ~60 min, each pair of 16k stages ~17-19 min, zero-shot ~10 min, each 48-cell eval 3-5 min alone.
+# ~60 min, each pair of 16k stages ~17-19 min, the 8k pair ~9 min, zero-shot ~10 min, each
+# 48-cell eval 3-5 min alone.
 # SMOKE=1: the same pipeline at a hundredth of the data and steps, to check it end to end.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -41,9 +48,10 @@ say() { printf '[make_policies] %s\n' "$*" >&2; }
 case "$STAGE" in data|train1|train|eval|all) ;; *) say "STAGE must be data, train1, train, eval or all, not '$STAGE'"; exit 2 ;; esac
 
 N=100000 N4=300000 NG=100000 NY=150000 NP=150000 NR=80000 S1=48000 S2=16000 S3=16000 S4=16000
-SZ=16000 SEEDS=10 DUR=20
+S5=8000 NT=90000 NO=120000 NA=90000 NB=250000 SZ=16000 SEEDS=10 DUR=20
 if [ "${SMOKE:-0}" = 1 ]; then
-  N=1000 N4=3000 NG=1000 NY=1500 NP=1500 NR=800 S1=480 S2=160 S3=160 S4=160 SZ=160 SEEDS=1 DUR=4
+  N=1000 N4=3000 NG=1000 NY=1500 NP=1500 NR=800 S1=480 S2=160 S3=160 S4=160
+  S5=80 NT=900 NO=1200 NA=900 NB=2500 SZ=160 SEEDS=1 DUR=4
 fi
 mkdir -p "$WORK"
 cd "$WORK"
@@ -75,6 +83,14 @@ if [ "$STAGE" = data ] || [ "$STAGE" = all ]; then
   extend g1 t4 47 --robots go1 --gaits bound --samples "$NY" --flat_fraction 1 --axes wz
   uphill g1 t4 48 --robots stoch4 --gaits pace --samples "$NP"
   uphill g1 t4 49 --robots go1 --gaits pronk --samples "$NR"
+  # v12's failing cell (Go1 bound yaw -0.16) and Go1's other yaw cells (-0.04 to -0.10): the
+  # expert turned through its yaw integral, which the policy cannot see; with the feedforward
+  # (sim/experts/expert_controller.cc) Go1 turning data in every gait (the cells' --samples are
+  # t4's counts + 40k, bound + 100k)
+  extend t4 t7 51 --robots go1 --gaits trot --samples "$NT" --axes wz
+  extend t4 t7 52 --robots go1 --gaits pronk --samples "$NO" --axes wz
+  extend t4 t7 53 --robots go1 --gaits pace --samples "$NA" --axes wz
+  extend t4 t7 54 --robots go1 --gaits bound --samples "$NB" --axes wz
 fi
 
 train() {  # NAME DATA STEPS [flags]
@@ -89,17 +105,18 @@ train() {  # NAME DATA STEPS [flags]
   rm -f "$name.ckpt"  # finished: the model is the result; a rerun skips it
 }
 if [ "$STAGE" = train1 ] || [ "$STAGE" = train ] || [ "$STAGE" = all ]; then
-  for f in v9.mdds s4.copied g1.copied t4.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
+  for f in v9.mdds s4.copied g1.copied t4.copied t7.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
   second=1
   [ "$STAGE" = train1 ] && second=0
-  chain() {  # PREFIX FINAL [train flags]: v9.mdds, then s4.mdds, g1.mdds, t4.mdds, each from the last
+  chain() {  # PREFIX FINAL [train flags]: v9.mdds, then s4, g1, t4 and t7.mdds, each from the last
     local p=$1 final=$2
     shift 2
     train "${p}_stage1" v9.mdds "$S1" "$@"
     [ $second = 1 ] || return 0
     train "${p}_stage2" s4.mdds "$S2" "$@" --init "${p}_stage1.model"
     train "${p}_stage3" g1.mdds "$S3" "$@" --init "${p}_stage2.model"
-    train "$final" t4.mdds "$S4" "$@" --init "${p}_stage3.model"
+    train "${p}_stage4" t4.mdds "$S4" "$@" --init "${p}_stage3.model"
+    train "$final" t7.mdds "$S5" "$@" --init "${p}_stage4.model"
   }
   chain default default --schedule.prediction SAMPLE &
   ddpm=$!
