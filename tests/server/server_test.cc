@@ -97,16 +97,10 @@ TEST_F(ServerTest, BatchedActionsEqualDirectSamplerCallsAcrossRobots) {
   EXPECT_EQ(server_->metrics().deadline_misses.load(), 0u);
 }
 
-TEST_F(ServerTest, TwoSchedulerThreadsGiveTheSameActions) {
-  // scheduler.threads 2: batches of >= 32 rows may be split over the workspace's helper (the
-  // scheduler uses it where it measured faster); a row's action must not depend on that.
-  auto cfg = TestConfig();
-  cfg.mutable_scheduler()->set_max_batch(48);
-  cfg.mutable_scheduler()->set_threads(2);
-  StartServer(cfg);
-  std::vector<std::unique_ptr<TestClient>> clients;
-  for (int i = 0; i < 40; ++i) clients.push_back(Connect(testing::Go1Profile()));
-  const auto opts = server_->scheduler().options();
+// Every (Go1) robot sends an observation, twice; each reply must be ACTION_OK with the direct
+// sampler call's action. Returns the largest batch_rows a reply reported (0 on a failure).
+uint32_t TwoRoundsOfDirectActions(const models::Policy& policy, const models::SampleOptions& opts,
+                                  const std::vector<std::unique_ptr<TestClient>>& clients) {
   uint32_t max_rows = 0;
   for (uint64_t seq = 1; seq <= 2; ++seq) {
     std::vector<proto::Observation> sent;
@@ -116,16 +110,31 @@ TEST_F(ServerTest, TwoSchedulerThreadsGiveTheSameActions) {
     }
     for (size_t i = 0; i < clients.size(); ++i) {
       auto a = clients[i]->ReadAction();
-      ASSERT_TRUE(a) << "no reply for robot " << i << " seq " << seq;
-      ASSERT_EQ(a->status(), proto::ACTION_OK) << a->detail();
+      if (!a || a->status() != proto::ACTION_OK) {
+        ADD_FAILURE() << "robot " << i << " seq " << seq << ": "
+                      << (a ? a->DebugString() : std::string("no reply"));
+        return 0;
+      }
       max_rows = std::max(max_rows, a->batch_rows());
       const auto want =
-          DirectAction(*policy_, opts, clients[i]->session_id(), sent[i], testing::Go1Profile());
+          DirectAction(policy, opts, clients[i]->session_id(), sent[i], testing::Go1Profile());
       for (int j = 0; j < 12; ++j)
         EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5) << "robot " << i << " joint " << j;
     }
   }
-  EXPECT_GT(max_rows, 1u);
+  return max_rows;
+}
+
+TEST_F(ServerTest, TwoSchedulerThreadsGiveTheSameActions) {
+  // scheduler.threads 2: batches of >= 32 rows may be split over the workspace's helper (the
+  // scheduler uses it where it measured faster); a row's action must not depend on that.
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_max_batch(48);
+  cfg.mutable_scheduler()->set_threads(2);
+  StartServer(cfg);
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (int i = 0; i < 40; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  EXPECT_GT(TwoRoundsOfDirectActions(*policy_, server_->scheduler().options(), clients), 1u);
   EXPECT_EQ(server_->metrics().replies(proto::ACTION_OK), 80u);
 }
 
@@ -139,23 +148,7 @@ TEST_F(ServerTest, TwoShardsSplitTheRobotsAndGiveTheSameActions) {
   ASSERT_EQ(server_->scheduler().shards(), 2);
   std::vector<std::unique_ptr<TestClient>> clients;
   for (int i = 0; i < 10; ++i) clients.push_back(Connect(testing::Go1Profile()));
-  const auto opts = server_->scheduler().options();
-  for (uint64_t seq = 1; seq <= 2; ++seq) {
-    std::vector<proto::Observation> sent;
-    for (size_t i = 0; i < clients.size(); ++i) {
-      sent.push_back(RandomObservation(seq, 1000 * seq + i));
-      clients[i]->SendObservation(sent.back());
-    }
-    for (size_t i = 0; i < clients.size(); ++i) {
-      auto a = clients[i]->ReadAction();
-      ASSERT_TRUE(a) << "no reply for robot " << i << " seq " << seq;
-      ASSERT_EQ(a->status(), proto::ACTION_OK) << a->detail();
-      const auto want =
-          DirectAction(*policy_, opts, clients[i]->session_id(), sent[i], testing::Go1Profile());
-      for (int j = 0; j < 12; ++j)
-        EXPECT_NEAR(a->joint_targets(j), want[j], 1e-5) << "robot " << i << " joint " << j;
-    }
-  }
+  TwoRoundsOfDirectActions(*policy_, server_->scheduler().options(), clients);
   EXPECT_EQ(server_->scheduler().shard(0).rows_answered(), 10u);
   EXPECT_EQ(server_->scheduler().shard(1).rows_answered(), 10u);
   EXPECT_EQ(server_->metrics().replies(proto::ACTION_OK), 20u);
