@@ -9,7 +9,7 @@ morphd_test(server_parts_test
   SOURCES data_plane_test.cc control_test.cc test_client.cc
   DEPS morphd::server GTest::gtest_main)
 morphd_test(server_test
-  SOURCES server_test.cc server_hardening_test.cc server_tls_test.cc server_token_test.cc test_client.cc
+  SOURCES server_test.cc server_batching_test.cc server_hardening_test.cc server_tls_test.cc server_token_test.cc test_client.cc
   DEPS morphd::server GTest::gtest_main)
 
 # The real `morphd serve` binary answering a client written from proto/README.md alone (plain

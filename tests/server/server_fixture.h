@@ -1,5 +1,5 @@
-// The fixture of the server's end-to-end tests (server_test.cc, server_hardening_test.cc,
-// server_tls_test.cc): a Server on 127.0.0.1 with a small random policy, test clients, the
+// The fixture of the server's end-to-end tests (server_test.cc, server_batching_test.cc,
+// server_hardening_test.cc, server_tls_test.cc): a Server on 127.0.0.1 with a small random policy, test clients, the
 // direct sampler call an action must equal, one GET on the metrics port.
 #pragma once
 
