@@ -40,7 +40,7 @@ int RunEval(const std::vector<std::string>& args) {
   try {
     const auto factory =
         MakeControllerFactory(config.controller(), config.expert_config(), PolicyOptions(config),
-                              config.action_error());
+                              config.action_error(), ExecutionOf(config));
     TableResult t = EvaluateTable(config, factory, MakeFrequencyFn(config.expert_config()));
     if (config.controller() == "policy" || config.action_error())
       t.model = LoadPolicyForEval(PolicyOptions(config))->identity();  // named in the JSON
@@ -105,6 +105,14 @@ PolicyControllerOptions PolicyOptions(const Config& c) {
 template PolicyControllerOptions PolicyOptions(const proto::EvalConfig&);
 template PolicyControllerOptions PolicyOptions(const proto::PlotConfig&);
 
+ExecutionOptions ExecutionOf(const proto::EvalConfig& config) {
+  ExecutionOptions o;
+  o.noise_std = config.action_noise();
+  o.hold_probability = config.hold_probability();
+  o.seed = config.seed();
+  return o;
+}
+
 EpisodeSpec PlotEpisodeSpec(const proto::PlotConfig& config) {
   EpisodeSpec spec;
   spec.world.robot = sim::LoadRobot(config.robot());
@@ -133,20 +141,29 @@ EpisodeSpec PlotEpisodeSpec(const proto::PlotConfig& config) {
 }
 
 ControllerFactory MakeControllerFactory(const std::string& name, const std::string& expert_config,
-                                        const PolicyControllerOptions& policy, bool action_error) {
-  if (action_error) {
-    // The policy's action against the expert's at every tick: on the policy's states
-    // (controller policy) or on the expert's (controller expert).
+                                        const PolicyControllerOptions& policy, bool action_error,
+                                        const ExecutionOptions& execution) {
+  const bool perturbed = execution.noise_std != 0 || execution.hold_probability != 0;
+  if (!(execution.noise_std >= 0 && execution.noise_std <= 1))
+    throw ConfigError(fmt::format("--action_noise must be in [0, 1] rad, not {}", execution.noise_std));
+  if (!(execution.hold_probability >= 0 && execution.hold_probability < 1))
+    throw ConfigError(
+        fmt::format("--hold_probability must be in [0, 1), not {}", execution.hold_probability));
+  if (action_error || perturbed) {
+    // The expert labels every tick (its clock and integral advancing as if in control); the
+    // world executes the policy (controller policy) or the expert, perturbed as `execution` says.
+    // With a policy present its action error against the label is measured too.
     if (name != "expert" && name != "policy")
       throw ConfigError("--controller: unknown controller '" + name + "' (known: expert, policy)");
     const proto::ExpertConfig c = LoadExpertConfig(expert_config);
-    auto loaded = LoadPolicyForEval(policy);
-    ExecutionOptions exec;
+    std::shared_ptr<const models::Policy> loaded;
+    if (action_error || name == "policy") loaded = LoadPolicyForEval(policy);
+    ExecutionOptions exec = execution;
     exec.learner_fraction = name == "policy" ? 1.0 : 0.0;
     return [c, loaded, policy, exec] {
-      return std::make_unique<LabelledExecution>(std::make_unique<experts::ExpertController>(c),
-                                                 std::make_unique<PolicyController>(loaded, policy),
-                                                 exec);
+      return std::make_unique<LabelledExecution>(
+          std::make_unique<experts::ExpertController>(c),
+          loaded ? std::make_unique<PolicyController>(loaded, policy) : nullptr, exec);
     };
   }
   if (name == "expert") {

@@ -210,7 +210,8 @@ EvalRun Eval(Ctx& c, proto::EvalConfig config, const std::string& name) {
       cli::SplitList(config.gaits()).size(), cli::SplitList(config.cases()).size(), config.seeds(),
       config.duration());
   const auto factory = MakeControllerFactory(exec.controller(), exec.expert_config(),
-                                             PolicyOptions(exec), exec.action_error());
+                                             PolicyOptions(exec), exec.action_error(),
+                                             ExecutionOf(exec));
   run.table = eval::EvaluateTable(exec, factory, MakeFrequencyFn(exec.expert_config()));
   WriteText(c.out / run.json, eval::TableJson(run.table, config));
   ++c.files;

@@ -26,6 +26,7 @@ constexpr const char* kDefaultConfig = R"pb(
     foothold_gain: 0.03 lateral_foothold_gain: 0.08 velocity_integral_gain: 2.0
     pitch_offset: 0.0 touchdown_depth: 0.0 swing_roll_compensation: 1.0
     swing_pitch_compensation: 1.0 stance_width: 1.0 yaw_feedforward: 1.0
+    velocity_feedforward: 1.0
   }
   trot { frequency: 3.0 }
   pace { frequency: 5.0 stance_width: 0.5 }
@@ -259,7 +260,7 @@ void ExpertController::SelectGait(const eval::Command& command) {
 struct ExpertController::Tick {
   Eigen::Vector2d v_cmd, v_meas;  // (2) m/s, commanded (ramped in) and measured
   double wz_cmd = 0, wz_meas = 0;  // rad/s
-  Eigen::Vector2d v_sweep;        // (2) m/s, stance sweep: command + integral correction
+  Eigen::Vector2d v_sweep;        // (2) m/s, stance sweep: feedforward x command + integral
   double w_sweep = 0;             // rad/s
   double h = 0;                   // m, trunk height above the feet
   Eigen::Vector2d shift;          // (2) m, nominal footholds moved downhill on a slope
@@ -291,7 +292,7 @@ ExpertController::Tick ExpertController::BeginTick(const sim::SensorReading& r,
   vel_integral_ = vel_integral_.cwiseMax(-lim).cwiseMin(lim);
   yaw_integral_ += config_.yaw_integral_gain() * (f.wz_cmd - f.wz_meas) * dt_;
   yaw_integral_ = std::clamp(yaw_integral_, -2 * lim, 2 * lim);
-  f.v_sweep = f.v_cmd + vel_integral_;
+  f.v_sweep = P.velocity_feedforward() * f.v_cmd + vel_integral_;
   f.w_sweep = P.yaw_feedforward() * f.wz_cmd + yaw_integral_;
 
   // Desired frame: parallel to the terrain, heading = measured yaw. Downhill direction and the

@@ -208,6 +208,38 @@ TEST_F(ExpertControllerTest, Go1TrotsForwardOnFlatGround) {
   EXPECT_LT(std::abs(still.metrics.mean_velocity[0]), 0.1);
 }
 
+// The velocity integral does much of the walking (with it off, Go1 trots at 0.23 m/s for 0.5 on
+// flat ground; sim/experts/results/velocity_integral/): velocity_feedforward scales the command
+// in the stance sweep, so with the integral off a larger feedforward must walk faster.
+TEST_F(ExpertControllerTest, VelocityFeedforwardScalesTheStanceSweep) {
+  auto trot = [](double feedforward) {
+    proto::ExpertConfig c = DefaultExpertConfig();
+    auto* o = c.add_overrides();
+    o->set_robot("go1");
+    o->mutable_params()->set_velocity_integral_gain(0);
+    o->mutable_params()->set_velocity_feedforward(feedforward);
+    eval::EpisodeSpec spec;
+    spec.world.robot = sim::LoadRobot("go1");
+    spec.duration_s = 4.0;
+    spec.metrics.steady_after_s = 2.0;
+    eval::CommandSegment seg;
+    seg.command.velocity = {0.5f, 0.f, 0.f};
+    seg.command.gait = Gait::kTrot;
+    seg.command.theta = GaitTheta(Gait::kTrot);
+    ExpertController expert(c);
+    sim::World world(spec.world);
+    expert.Reset(spec.world, world.reading());
+    seg.gait_frequency = expert.Frequency(Gait::kTrot);
+    spec.commands.push_back(seg);
+    const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
+    EXPECT_TRUE(r.metrics.survived) << "feedforward " << feedforward << ": " << r.fall_reason;
+    return r.metrics.mean_velocity[0];
+  };
+  const double plain = trot(1.0), doubled = trot(2.0);
+  EXPECT_LT(plain, 0.4);  // the integral's share is missing
+  EXPECT_GT(doubled, plain + 0.1) << "plain " << plain;
+}
+
 // A gait change keeps the clock running, except that a gait whose cycle is a whole number of
 // control ticks (pace: 10 at 5 Hz) gets its clock snapped onto the tick grid, so its stance and
 // swing boundaries fall on ticks as they do when it starts from rest.
