@@ -1,8 +1,11 @@
 #include "models/cli.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
+#include <functional>
 #include <map>
 #include <set>
 #include <utility>
@@ -20,19 +23,38 @@
 
 namespace morphd::models {
 
+namespace {
+
+constexpr const char* kTerrains[] = {"flat", "slope", "uphill", "downhill"};
+constexpr double kSlopeDeg = 5.0;  // the expert config's "slope" terrain starts here
+
+}  // namespace
+
 std::vector<ExcludedCell> ParseExclude(const std::string& list) {
   std::vector<ExcludedCell> out;
   for (const std::string& item : cli::SplitList(list)) {
-    const size_t colon = item.find(':');
-    if (colon == std::string::npos || colon == 0 || colon + 1 == item.size() ||
-        item.find(':', colon + 1) != std::string::npos)
-      throw ConfigError("--exclude: '" + item + "' is not robot:gait (e.g. stoch4:trot)");
-    const std::string robot = item.substr(0, colon), gait = item.substr(colon + 1);
-    const auto g = GaitFromName(gait);
+    std::vector<std::string> parts;  // empty parts kept: "stoch4::pace" is refused
+    for (size_t from = 0;;) {
+      const size_t colon = item.find(':', from);
+      parts.push_back(item.substr(from, colon - from));
+      if (colon == std::string::npos) break;
+      from = colon + 1;
+    }
+    const bool empty_part =
+        std::any_of(parts.begin(), parts.end(), [](const std::string& p) { return p.empty(); });
+    if (parts.size() < 2 || parts.size() > 3 || empty_part)
+      throw ConfigError("--exclude: '" + item +
+                        "' is not robot:gait or robot:gait:terrain (e.g. stoch4:trot, "
+                        "stoch4:pace:uphill)");
+    const auto g = GaitFromName(parts[1]);
     if (!g)
-      throw ConfigError("--exclude " + item + ": unknown gait '" + gait +
+      throw ConfigError("--exclude " + item + ": unknown gait '" + parts[1] +
                         "' (known: trot, pronk, bound, pace)");
-    const ExcludedCell cell{robot, static_cast<uint32_t>(*g)};
+    ExcludedCell cell{parts[0], static_cast<uint32_t>(*g), parts.size() == 3 ? parts[2] : ""};
+    if (!cell.terrain.empty() &&
+        std::find(std::begin(kTerrains), std::end(kTerrains), cell.terrain) == std::end(kTerrains))
+      throw ConfigError("--exclude " + item + ": unknown terrain '" + cell.terrain +
+                        "' (known: flat, slope, uphill, downhill)");
     if (std::find(out.begin(), out.end(), cell) != out.end())
       throw ConfigError("--exclude: " + item + " is given twice");
     out.push_back(cell);
@@ -41,10 +63,58 @@ std::vector<ExcludedCell> ParseExclude(const std::string& list) {
 }
 
 std::string ExcludedCell::name() const {
-  return robot + ":" + std::string(GaitName(static_cast<Gait>(gait)));
+  return robot + ":" + std::string(GaitName(static_cast<Gait>(gait))) +
+         (terrain.empty() ? "" : ":" + terrain);
+}
+
+bool ExcludedCell::Matches(const std::string& sample_robot, uint32_t sample_gait,
+                           float slope_deg) const {
+  if (sample_robot != robot || sample_gait != gait) return false;
+  if (terrain.empty()) return true;
+  if (terrain == "flat") return std::abs(slope_deg) < kSlopeDeg;
+  if (terrain == "slope") return std::abs(slope_deg) >= kSlopeDeg;
+  if (terrain == "uphill") return slope_deg >= kSlopeDeg;
+  return slope_deg <= -kSlopeDeg;  // downhill (ParseExclude admits no other)
 }
 
 namespace {
+
+// The samples of `path` outside `exclude`, one chunk at a time to `keep`; then checks that each
+// excluded cell names a robot of the file and left something out. Returns the count left out
+// per cell. Throws ConfigError for a cell that matched nothing, DatasetError for a bad file.
+std::map<ExcludedCell, uint64_t> FilterDataset(const std::string& path,
+                                               const std::vector<ExcludedCell>& exclude,
+                                               const std::function<void(dataset::Sample&&)>& keep) {
+  dataset::Reader reader(path);
+  std::vector<dataset::Sample> chunk;
+  std::set<std::string> robots_seen;
+  std::map<ExcludedCell, uint64_t> left_out;
+  while (reader.NextChunk(&chunk)) {
+    for (auto& s : chunk) {
+      robots_seen.insert(s.robot);
+      const auto hit = std::find_if(exclude.begin(), exclude.end(), [&](const ExcludedCell& c) {
+        return c.Matches(s.robot, s.gait, s.slope_deg);
+      });
+      if (hit != exclude.end()) {
+        ++left_out[*hit];
+        continue;
+      }
+      keep(std::move(s));
+    }
+  }
+  for (const ExcludedCell& cell : exclude) {
+    if (!robots_seen.count(cell.robot)) {
+      std::string known;
+      for (const auto& r : robots_seen) known += (known.empty() ? "" : ", ") + r;
+      throw ConfigError("--exclude " + cell.name() + ": unknown robot '" + cell.robot + "' (" +
+                        path + " has: " + known + ")");
+    }
+    if (!left_out.count(cell))
+      throw ConfigError("--exclude " + cell.name() + ": " + path + " has no " + cell.name() +
+                        " samples to leave out");
+  }
+  return left_out;
+}
 
 int RunTrain(const std::vector<std::string>& args) {
   proto::TrainCommand cmd;
@@ -76,37 +146,16 @@ int RunTrain(const std::vector<std::string>& args) {
     TrainData data;
     std::string source;
     if (!cmd.data().empty()) {
-      dataset::Reader reader(cmd.data());
-      std::vector<dataset::Sample> chunk;
       std::vector<dataset::Sample> all;
-      std::set<std::string> robots_seen;
-      std::map<ExcludedCell, uint64_t> left_out;
-      while (reader.NextChunk(&chunk)) {
-        for (auto& s : chunk) {
-          robots_seen.insert(s.robot);
-          const ExcludedCell cell{s.robot, s.gait};
-          if (std::find(exclude.begin(), exclude.end(), cell) != exclude.end()) {
-            ++left_out[cell];
-            continue;
-          }
-          if (cmd.max_samples() > 0 && static_cast<int64_t>(all.size()) >= cmd.max_samples()) continue;
-          all.push_back(std::move(s));
-        }
-      }
+      const auto left_out = FilterDataset(cmd.data(), exclude, [&](dataset::Sample&& s) {
+        if (cmd.max_samples() > 0 && static_cast<int64_t>(all.size()) >= cmd.max_samples()) return;
+        all.push_back(std::move(s));
+      });
       std::string excluded_note;
       for (const ExcludedCell& cell : exclude) {
-        if (!robots_seen.count(cell.robot)) {
-          std::string known;
-          for (const auto& r : robots_seen) known += (known.empty() ? "" : ", ") + r;
-          throw ConfigError("--exclude " + cell.name() + ": unknown robot '" + cell.robot +
-                            "' (" + cmd.data() + " has: " + known + ")");
-        }
-        if (!left_out.count(cell))
-          throw ConfigError("--exclude " + cell.name() + ": " + cmd.data() + " has no " +
-                            cell.name() + " samples to leave out");
-        log->info("--exclude {}: left out {} samples", cell.name(), left_out[cell]);
+        log->info("--exclude {}: left out {} samples", cell.name(), left_out.at(cell));
         excluded_note += fmt::format("{}{} ({} samples)", excluded_note.empty() ? "" : ", ",
-                                     cell.name(), left_out[cell]);
+                                     cell.name(), left_out.at(cell));
       }
       const int D = obs::kHistoryDim + obs::kProfileDim + obs::kCommandDim + obs::kGaitDim;
       data.inputs.resize(D, static_cast<Eigen::Index>(all.size()));
@@ -164,10 +213,111 @@ int RunTrain(const std::vector<std::string>& args) {
   }
 }
 
+// Samples per robot / gait / terrain of a dataset, as JSON.
+class CellCounts {
+ public:
+  void Add(const dataset::Sample& s) {
+    const char* terrain = s.slope_deg >= kSlopeDeg    ? "uphill"
+                          : s.slope_deg <= -kSlopeDeg ? "downhill"
+                                                      : "flat";
+    ++counts_[s.robot + "/" + std::string(GaitName(static_cast<Gait>(s.gait)))][terrain];
+    ++total_;
+  }
+  uint64_t total() const { return total_; }
+  std::string Json() const {
+    std::string out = "{";
+    for (const auto& [cell, by_terrain] : counts_) {
+      out += fmt::format("{}\"{}\":{{", out.size() > 1 ? "," : "", cell);
+      bool first = true;
+      for (const auto& [terrain, n] : by_terrain) {
+        out += fmt::format("{}\"{}\":{}", first ? "" : ",", terrain, n);
+        first = false;
+      }
+      out += "}";
+    }
+    return out + "}";
+  }
+
+ private:
+  std::map<std::string, std::map<std::string, uint64_t>> counts_;
+  uint64_t total_ = 0;
+};
+
+int RunDataset(const std::vector<std::string>& args) {
+  proto::DatasetFlags flags;
+  const cli::VerbUsage usage{
+      "dataset", "--in FILE [--out FILE --exclude robot:gait[:terrain],...]",
+      "  Counts a dataset file's samples per robot, gait and terrain (flat, uphill, downhill:\n"
+      "  |slope| >= 5 degrees) and prints them as JSON. With --out it writes a copy without the\n"
+      "  --exclude cells (e.g. stoch4:pace:uphill, to collect that cell again), its header's\n"
+      "  description saying what was left out; the copy appears only when complete.\n"};
+  if (auto rc = cli::ParseVerbArgs(usage, args, &flags)) return *rc;
+  try {
+    if (flags.in().empty()) {
+      std::fprintf(stderr, "morphd dataset: --in FILE is required\n");
+      return 2;
+    }
+    const std::vector<ExcludedCell> exclude = ParseExclude(flags.exclude());
+    if (!exclude.empty() && flags.out().empty()) {
+      std::fprintf(stderr, "morphd dataset: --exclude needs --out (the copy to write)\n");
+      return 2;
+    }
+    if (!flags.out().empty() && std::filesystem::exists(flags.out())) {
+      std::fprintf(stderr, "morphd dataset: --out %s exists (remove it or name another)\n",
+                   flags.out().c_str());
+      return 2;
+    }
+    auto log = log::Get("dataset");
+    CellCounts counts;
+    std::map<ExcludedCell, uint64_t> left_out;
+    if (flags.out().empty()) {
+      FilterDataset(flags.in(), {}, [&](dataset::Sample&& s) { counts.Add(s); });
+    } else {
+      const std::string tmp = flags.out() + ".tmp";
+      std::string description = dataset::Reader(flags.in()).header().description();
+      for (const ExcludedCell& c : exclude)
+        description += (c == exclude.front() ? "; excluding " : ", ") + c.name();
+      try {
+        {
+          dataset::Writer writer(tmp, dataset::Writer::Mode::kTruncate, description);
+          left_out = FilterDataset(flags.in(), exclude, [&](dataset::Sample&& s) {
+            counts.Add(s);
+            writer.Add(s);
+          });
+          writer.Close();
+        }
+        if (counts.total() == 0) throw ConfigError("--exclude leaves no sample of " + flags.in());
+      } catch (...) {
+        std::filesystem::remove(tmp);  // no half copy left behind
+        throw;
+      }
+      std::filesystem::rename(tmp, flags.out());
+      for (const ExcludedCell& c : exclude)
+        log->info("--exclude {}: left out {} samples", c.name(), left_out.at(c));
+    }
+    std::string excluded = "{";
+    for (const auto& [cell, n] : left_out)
+      excluded += fmt::format("{}\"{}\":{}", excluded.size() > 1 ? "," : "", cell.name(), n);
+    excluded += "}";
+    std::printf("{\"in\":\"%s\",\"out\":\"%s\",\"samples\":%llu,\"excluded\":%s,\"cells\":%s}\n",
+                flags.in().c_str(), flags.out().c_str(),
+                static_cast<unsigned long long>(counts.total()), excluded.c_str(),
+                counts.Json().c_str());
+    return 0;
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "morphd dataset: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "morphd dataset: %s\n", e.what());
+    return 1;
+  }
+}
+
 }  // namespace
 
 std::vector<cli::Verb> ModelVerbs() {
-  return {{"train", "train the policy (DDPM or --bc) on a dataset file, write a model file", RunTrain}};
+  return {{"train", "train the policy (DDPM or --bc) on a dataset file, write a model file", RunTrain},
+          {"dataset", "count a dataset's samples per cell, or copy it leaving cells out", RunDataset}};
 }
 
 std::vector<cli::Verb> ModelBenches() {

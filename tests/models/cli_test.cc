@@ -132,11 +132,97 @@ TEST_F(CliTest, ExcludeLeavesOutRobotGaitCells) {
   EXPECT_THAT(err, ::testing::HasSubstr("unknown robot 'stoch9'"));
   EXPECT_THAT(err, ::testing::HasSubstr("has: go1, stoch4"));
   EXPECT_THAT(err, ::testing::HasSubstr("unknown gait 'gallop'"));
-  EXPECT_THAT(err, ::testing::HasSubstr("'stoch4' is not robot:gait"));
+  EXPECT_THAT(err, ::testing::HasSubstr("'stoch4' is not robot:gait or robot:gait:terrain"));
   EXPECT_THAT(err, ::testing::HasSubstr("has no go1:pace samples"));
   EXPECT_THAT(err, ::testing::HasSubstr("go1:trot is given twice"));
   EXPECT_THAT(err, ::testing::HasSubstr("--exclude needs --data"));
   std::filesystem::remove(data);
+  std::filesystem::remove(model);
+}
+
+int Dataset(const std::vector<std::string>& args) {
+  for (const auto& v : ModelVerbs())
+    if (v.name == "dataset") return v.run(args);
+  return -1;
+}
+
+// Stoch 4 pace on flat ground, 12 degrees up and 12 down (50 samples each).
+void WriteSlopedDataset(const std::string& path) {
+  std::filesystem::remove(path);
+  dataset::Writer w(path, dataset::Writer::Mode::kTruncate, "terrain test", 64);
+  int i = 0;
+  for (float slope : {0.f, 12.f, -12.f})
+    for (int k = 0; k < 50; ++k, ++i) {
+      dataset::Sample s;
+      s.input = testing::RandomInput(i, i % 3);
+      s.action[0] = slope;
+      s.robot = "stoch4";
+      s.gait = static_cast<uint32_t>(Gait::kPace);
+      s.slope_deg = slope;
+      w.Add(s);
+    }
+}
+
+TEST_F(CliTest, DatasetCountsCellsAndCopiesWithoutATerrain) {
+  const std::string data = morphd::testing::TempPath("morphd_cli_terrain.dataset");
+  const std::string copy = morphd::testing::TempPath("morphd_cli_terrain_copy.dataset");
+  WriteSlopedDataset(data);
+  std::filesystem::remove(copy);
+
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(Dataset({"--in", data}), 0);
+  EXPECT_THAT(::testing::internal::GetCapturedStdout(),
+              ::testing::HasSubstr(R"("samples":150,"excluded":{},"cells":{"stoch4/pace":)"
+                                   R"({"downhill":50,"flat":50,"uphill":50}})"));
+
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(Dataset({"--in", data, "--out", copy, "--exclude", "stoch4:pace:uphill"}), 0);
+  EXPECT_THAT(::testing::internal::GetCapturedStdout(),
+              ::testing::HasSubstr(R"("samples":100,"excluded":{"stoch4:pace:uphill":50},)"
+                                   R"("cells":{"stoch4/pace":{"downhill":50,"flat":50}})"));
+  {
+    dataset::Reader r(copy);
+    EXPECT_THAT(r.header().description(),
+                ::testing::HasSubstr("terrain test; excluding stoch4:pace:uphill"));
+    const auto all = r.ReadAll();
+    ASSERT_EQ(all.size(), 100u);
+    for (const auto& s : all) {
+      EXPECT_LT(s.slope_deg, 5.f);
+      EXPECT_EQ(s.action[0], s.slope_deg);  // the samples themselves, unchanged
+    }
+  }
+  EXPECT_FALSE(std::filesystem::exists(copy + ".tmp"));
+
+  // train --exclude takes the same cells: the two sloped terrains leave the flat 50.
+  const std::string model = morphd::testing::TempPath("morphd_cli_terrain.model");
+  ASSERT_EQ(Train({"--data", data, "--exclude", "stoch4:pace:uphill,stoch4:pace:downhill", "--out",
+                   model, "--train.steps", "2", "--train.batch", "16", "--arch.mlp_width", "16",
+                   "--arch.mlp_layers", "2"}),
+            0);
+  EXPECT_TRUE(Logged("--exclude stoch4:pace:downhill: left out 50 samples"));
+  EXPECT_TRUE(Logged("read 50 samples"));
+
+  // Bad usage: refused with a message naming what is wrong, nothing written.
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(Dataset({"--in", data, "--out", copy}), 2);  // the copy exists
+  const std::string other = morphd::testing::TempPath("morphd_cli_terrain_other.dataset");
+  std::filesystem::remove(other);
+  EXPECT_EQ(Dataset({"--in", data, "--out", other, "--exclude", "stoch4:pace:steep"}), 2);
+  EXPECT_EQ(Dataset({"--in", data, "--out", other, "--exclude", "stoch4::pace"}), 2);
+  EXPECT_EQ(Dataset({"--in", data, "--out", other, "--exclude", "stoch4:trot:flat"}), 2);
+  EXPECT_EQ(Dataset({"--in", data, "--exclude", "stoch4:pace:flat"}), 2);  // no --out
+  EXPECT_EQ(Dataset({"--out", other}), 2);                                  // no --in
+  EXPECT_EQ(Dataset({"--in", "/nonexistent.dataset"}), 1);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(err, ::testing::HasSubstr("exists"));
+  EXPECT_THAT(err, ::testing::HasSubstr("unknown terrain 'steep' (known: flat, slope, uphill, downhill)"));
+  EXPECT_THAT(err, ::testing::HasSubstr("'stoch4::pace' is not robot:gait or robot:gait:terrain"));
+  EXPECT_THAT(err, ::testing::HasSubstr("has no stoch4:trot:flat samples"));
+  EXPECT_THAT(err, ::testing::HasSubstr("--exclude needs --out"));
+  EXPECT_FALSE(std::filesystem::exists(other));
+  EXPECT_FALSE(std::filesystem::exists(other + ".tmp"));
+  std::filesystem::remove(data);
+  std::filesystem::remove(copy);
   std::filesystem::remove(model);
 }
 
