@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates the shipped policies (v13, observation layout 3, 2026-12-25; issue 13;
+# Regenerates the shipped policies (v14, observation layout 3, 2026-12-25; issue 13;
 # models/policies/README.md): session 12's "S" recipe with the trunk-velocity estimate of
 # proto/leg_kinematics.h (the code the daemons run), three more stages on the cells the last
 # model missed, its BC, and the zero-shot model. (The v8 recipe is make_layout2.sh.)
@@ -9,19 +9,23 @@
 #            seed 46), t4.mdds = g1.mdds + Go1 bound turning on flat ground (50k, seed 47),
 #            Stoch 4 pace uphill (75k, seed 48) and Go1 pronk uphill (30k, seed 49), t7.mdds =
 #            t4.mdds + Go1 turning in every gait (trot, pronk, pace 40k each, bound 100k; seeds
-#            51-54) from the expert with the yaw feedforward
+#            51-54) from the expert with the yaw feedforward, t9.mdds = t7.mdds without its Stoch 4
+#            uphill pace (collected at DART 0.02 + holds, under which the expert walks 0.39 there)
+#            and that cell collected again at DART 0.005 (150k, seed 57)
 #   default: 48,000 steps from scratch on v9.mdds (x0 prediction, lr 1e-3 + EMA), then 16,000
 #            more on each of s4.mdds (default_stage2.model = v10), g1.mdds (default_stage3 = v11)
-#            and t4.mdds (default_stage4 = v12), then 8,000 on t7.mdds (default.model = v13),
-#            each `--init` from the last
+#            and t4.mdds (default_stage4 = v12), then 8,000 on t7.mdds (default_stage5 = v13)
+#            and 8,000 on t9.mdds (default.model = v14), each `--init` from the last
 #   bc:      the same network, data and steps (`--bc`)
 #   zero-shot: the first stage's recipe without the Stoch 4 trot cell, 16,000 steps on s4.mdds
 #   eval:    the issue's 48-cell command on seeds 1000 and 5000 for default and BC (JSON + text)
-# The shipped v13 trained its first three stages on data from the expert as it was before the
-# Stoch 4 uphill pace retune of 2026-12-25 (sim/experts/expert_controller.cc; main 3384502):
-# only t4.mdds's 75k Stoch 4 pace samples come from the retuned expert; and its first four
-# stages' Go1 turning samples from the expert before the Go1 yaw feedforward (main eff4c57),
-# t7.mdds's 220k from the one with it. A run from scratch collects every stage with today's
+# The shipped v14 trained its first three stages on data from the expert as it was before the
+# Stoch 4 uphill pace retune of 2026-12-25 (sim/experts/expert_controller.cc; main 3384502) and
+# its first four stages' Go1 turning samples from the expert before the Go1 yaw feedforward (main
+# eff4c57); t7.mdds's 220k Go1 turning samples and t9.mdds's Stoch 4 uphill pace (all of that
+# cell's uphill samples there) come from today's. Every other uphill sample is from DART 0.02 +
+# holds, under which the expert struggles uphill (28 of 48 cells pass so executed;
+# sim/experts/results/velocity_integral/). A run from scratch collects every stage with today's
 # expert.
 # Usage: ./morphd.sh build && models/policies/make_policies.sh [WORK_DIR]  (default build/policies;
 # the binary must be a layout-3 build, the default; MORPHD=... names another)
@@ -30,10 +34,11 @@
 # and resumes from its checkpoint, a model that exists is not retrained (so a work dir holding
 # v11's models as default_stage3.model and bc_stage3.model, with empty default_stage{1,2}.model
 # and bc_stage{1,2}.model, and its g1.mdds, trains only the fourth stages: how v12 was made;
-# v12's models as default_stage4.model and bc_stage4.model, and its t4.mdds: how v13 was made), an
+# v12's models as default_stage4.model and bc_stage4.model, and its t4.mdds: how v13 was made;
+# v13's as default_stage5.model and bc_stage5.model with its t7.mdds: how v14 was made), an
 # eval whose JSON exists is not rerun. The DDPM and BC chains train side by side (two
 # processes). Time on this 2-core machine: data ~10 min, the two 48k stages side by side
-# ~60 min, each pair of 16k stages ~17-19 min, the 8k pair ~9 min, zero-shot ~10 min, each
+# ~60 min, each pair of 16k stages ~17-19 min, each 8k pair ~9-10 min, zero-shot ~10 min, each
 # 48-cell eval 3-5 min alone.
 # SMOKE=1: the same pipeline at a hundredth of the data and steps, to check it end to end.
 set -euo pipefail
@@ -48,10 +53,10 @@ say() { printf '[make_policies] %s\n' "$*" >&2; }
 case "$STAGE" in data|train1|train|eval|all) ;; *) say "STAGE must be data, train1, train, eval or all, not '$STAGE'"; exit 2 ;; esac
 
 N=100000 N4=300000 NG=100000 NY=150000 NP=150000 NR=80000 S1=48000 S2=16000 S3=16000 S4=16000
-S5=8000 NT=90000 NO=120000 NA=90000 NB=250000 SZ=16000 SEEDS=10 DUR=20
+S5=8000 S6=8000 NT=90000 NO=120000 NA=90000 NB=250000 NS=150000 SZ=16000 SEEDS=10 DUR=20
 if [ "${SMOKE:-0}" = 1 ]; then
   N=1000 N4=3000 NG=1000 NY=1500 NP=1500 NR=800 S1=480 S2=160 S3=160 S4=160
-  S5=80 NT=900 NO=1200 NA=900 NB=2500 SZ=160 SEEDS=1 DUR=4
+  S5=80 S6=80 NT=900 NO=1200 NA=900 NB=2500 NS=1500 SZ=160 SEEDS=1 DUR=4
 fi
 mkdir -p "$WORK"
 cd "$WORK"
@@ -91,6 +96,19 @@ if [ "$STAGE" = data ] || [ "$STAGE" = all ]; then
   extend t4 t7 52 --robots go1 --gaits pronk --samples "$NO" --axes wz
   extend t4 t7 53 --robots go1 --gaits pace --samples "$NA" --axes wz
   extend t4 t7 54 --robots go1 --gaits bound --samples "$NB" --axes wz
+  # v13's one failing cell (Stoch 4 pace up: +0.06 / +0.11, one fall) overshot on labels meant
+  # for noisy execution: under DART 0.02 + holds the expert walks 0.39 there and falls 2 in 10,
+  # its integral grown to make up for it; at 0.005 + holds 0.48, 10/10
+  # (sim/experts/results/velocity_integral/). t9.mdds = t7.mdds without that cell's uphill
+  # samples (`morphd dataset` writes it whole or not at all), then the cell topped up by NS
+  # uphill samples at DART 0.005 (its --samples = what flat and downhill samples it kept + NS).
+  [ -f t9.mdds ] || "$MORPHD" dataset --in t7.mdds --out t9.mdds --exclude stoch4:pace:uphill > t9_filter.json
+  kept=$("$MORPHD" dataset --in t7.mdds | grep -o '"stoch4/pace":{[^}]*}' || true)
+  flat=$(grep -o '"flat":[0-9]*' <<< "$kept" | cut -d: -f2 || true)
+  down=$(grep -o '"downhill":[0-9]*' <<< "$kept" | cut -d: -f2 || true)
+  "$MORPHD" collect --out t9.mdds --workers 2 --action_noise 0.005 --hold_probability 0.05 \
+    --seed 57 --robots stoch4 --gaits pace --samples $(( ${flat:-0} + ${down:-0} + NS )) \
+    --flat_fraction 0 --min_slope 10 --max_slope 16 --downhill_fraction 0
 fi
 
 train() {  # NAME DATA STEPS [flags]
@@ -105,10 +123,10 @@ train() {  # NAME DATA STEPS [flags]
   rm -f "$name.ckpt"  # finished: the model is the result; a rerun skips it
 }
 if [ "$STAGE" = train1 ] || [ "$STAGE" = train ] || [ "$STAGE" = all ]; then
-  for f in v9.mdds s4.copied g1.copied t4.copied t7.copied; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
+  for f in v9.mdds s4.copied g1.copied t4.copied t7.copied t9.mdds; do [ -f "$f" ] || { say "$f missing: run STAGE=data first"; exit 2; }; done
   second=1
   [ "$STAGE" = train1 ] && second=0
-  chain() {  # PREFIX FINAL [train flags]: v9.mdds, then s4, g1, t4 and t7.mdds, each from the last
+  chain() {  # PREFIX FINAL [train flags]: v9.mdds, then s4, g1, t4, t7 and t9.mdds, each from the last
     local p=$1 final=$2
     shift 2
     train "${p}_stage1" v9.mdds "$S1" "$@"
@@ -116,14 +134,15 @@ if [ "$STAGE" = train1 ] || [ "$STAGE" = train ] || [ "$STAGE" = all ]; then
     train "${p}_stage2" s4.mdds "$S2" "$@" --init "${p}_stage1.model"
     train "${p}_stage3" g1.mdds "$S3" "$@" --init "${p}_stage2.model"
     train "${p}_stage4" t4.mdds "$S4" "$@" --init "${p}_stage3.model"
-    train "$final" t7.mdds "$S5" "$@" --init "${p}_stage4.model"
+    train "${p}_stage5" t7.mdds "$S5" "$@" --init "${p}_stage4.model"
+    train "$final" t9.mdds "$S6" "$@" --init "${p}_stage5.model"
   }
   chain default default --schedule.prediction SAMPLE &
   ddpm=$!
   chain bc bc_baseline --bc &
   bc=$!
-  wait $ddpm || { say "the DDPM chain failed (default_stage{1,2,3}.log, default.log)"; exit 1; }
-  wait $bc || { say "the BC chain failed (bc_stage{1,2,3}.log, bc_baseline.log)"; exit 1; }
+  wait $ddpm || { say "the DDPM chain failed (default_stage{1..5}.log, default.log)"; exit 1; }
+  wait $bc || { say "the BC chain failed (bc_stage{1..5}.log, bc_baseline.log)"; exit 1; }
   [ $second = 1 ] &&
     train zero_shot_no_stoch4_trot s4.mdds "$SZ" --schedule.prediction SAMPLE --exclude stoch4:trot
 fi
