@@ -200,9 +200,13 @@ std::string CaseLabel(const CellResult& c) {
 
 std::string TableText(const TableResult& t, const proto::EvalConfig& config) {
   std::string o = fmt::format(
-      "morphd eval --controller {}: {} seeds x {:.0f} s per cell, randomize {}\n"
+      "morphd eval --controller {}: {} seeds x {:.0f} s per cell, randomize {}{}\n"
       "pass = 100 % survival, |mean - command| <= {} and gait match >= {}\n\n",
       config.controller(), config.seeds(), config.duration(), config.randomize() ? "on" : "off",
+      config.action_noise() > 0 || config.hold_probability() > 0
+          ? fmt::format(", executed with action noise {} rad and held ticks {}",
+                        config.action_noise(), config.hold_probability())
+          : "",
       kVelocityTolerance, kMatchBar);
   const bool act = config.action_error();
   o += fmt::format("{:<8} {:<9} {:<10} {:>4} {:>7} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7}{}  {}\n",
@@ -246,6 +250,8 @@ proto::EvalTable TableMessage(const TableResult& t, const proto::EvalConfig& con
   out.set_sim_s(num(t.sim_s));
   out.set_first_seed(static_cast<double>(config.seed()));
   out.set_model(t.model);
+  out.set_action_noise(config.action_noise());
+  out.set_hold_probability(config.hold_probability());
   if (config.controller() == "policy") {
     out.set_sampler(config.sampler());
     out.set_steps(config.steps());

@@ -162,6 +162,18 @@ TEST_F(RunnerTest, TableRecordsEachEpisodesSeedRandomisationAndOutcome) {
   EXPECT_EQ(back.sampler(), "ddim");
   EXPECT_EQ(back.steps(), 10);
   EXPECT_EQ(back.warm_start_steps(), 7);
+  EXPECT_EQ(back.action_noise(), 0);
+  // A run under the collection's execution says so, in the JSON and the text's header.
+  proto::EvalConfig perturbed = config;
+  perturbed.set_action_noise(0.02);
+  perturbed.set_hold_probability(0.05);
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(TableJson(t, perturbed), &back).ok());
+  EXPECT_DOUBLE_EQ(back.action_noise(), 0.02);
+  EXPECT_DOUBLE_EQ(back.hold_probability(), 0.05);
+  EXPECT_NE(TableText(t, perturbed).find("executed with action noise 0.02 rad and held ticks 0.05"),
+            std::string::npos)
+      << TableText(t, perturbed);
+  EXPECT_EQ(TableText(t, config).find("executed with"), std::string::npos);
 }
 
 TEST_F(RunnerTest, DownhillDescendsAndCombinedCommandsEveryAxisAndChecksEach) {
