@@ -180,9 +180,9 @@ TEST_F(ExpertControllerTest, ShippedConfigSetsEveryParameterForEveryCell) {
       }
 }
 
-// Go1 trotting at 0.5 m/s on flat ground for 4 s: it must stay up, get close to the speed and
-// follow the trot schedule most of the time (the full figures are `morphd eval`'s job).
-TEST_F(ExpertControllerTest, Go1TrotsForwardOnFlatGround) {
+// Go1 trotting at 0.5 m/s on flat ground for 4 s (the steady part the last 2 s), at `expert`'s
+// trot frequency for Go1 (the expert is reset to that world).
+eval::EpisodeSpec Go1FlatTrotSpec(ExpertController& expert) {
   eval::EpisodeSpec spec;
   spec.world.robot = sim::LoadRobot("go1");
   spec.duration_s = 4.0;
@@ -191,11 +191,18 @@ TEST_F(ExpertControllerTest, Go1TrotsForwardOnFlatGround) {
   seg.command.velocity = {0.5f, 0.f, 0.f};
   seg.command.gait = Gait::kTrot;
   seg.command.theta = GaitTheta(Gait::kTrot);
-  ExpertController expert;
-  sim::World world(spec.world);
-  expert.Reset(spec.world, world.reading());
+  expert.Reset(spec.world, sim::World(spec.world).reading());
   seg.gait_frequency = expert.Frequency(Gait::kTrot);
   spec.commands.push_back(seg);
+  return spec;
+}
+
+// Go1 trotting at 0.5 m/s on flat ground for 4 s: it must stay up, get close to the speed and
+// follow the trot schedule most of the time (the full figures are `morphd eval`'s job).
+TEST_F(ExpertControllerTest, Go1TrotsForwardOnFlatGround) {
+  ExpertController expert;
+  eval::EpisodeSpec spec = Go1FlatTrotSpec(expert);
+  sim::World world(spec.world);
   const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
   EXPECT_TRUE(r.metrics.survived) << r.fall_reason;
   EXPECT_NEAR(r.metrics.mean_velocity[0], 0.5, 0.15);
@@ -218,19 +225,9 @@ TEST_F(ExpertControllerTest, VelocityFeedforwardScalesTheStanceSweep) {
     o->set_robot("go1");
     o->mutable_params()->set_velocity_integral_gain(0);
     o->mutable_params()->set_velocity_feedforward(feedforward);
-    eval::EpisodeSpec spec;
-    spec.world.robot = sim::LoadRobot("go1");
-    spec.duration_s = 4.0;
-    spec.metrics.steady_after_s = 2.0;
-    eval::CommandSegment seg;
-    seg.command.velocity = {0.5f, 0.f, 0.f};
-    seg.command.gait = Gait::kTrot;
-    seg.command.theta = GaitTheta(Gait::kTrot);
     ExpertController expert(c);
+    const eval::EpisodeSpec spec = Go1FlatTrotSpec(expert);
     sim::World world(spec.world);
-    expert.Reset(spec.world, world.reading());
-    seg.gait_frequency = expert.Frequency(Gait::kTrot);
-    spec.commands.push_back(seg);
     const eval::EpisodeResult r = eval::RunEpisode(world, expert, spec);
     EXPECT_TRUE(r.metrics.survived) << "feedforward " << feedforward << ": " << r.fall_reason;
     return r.metrics.mean_velocity[0];
