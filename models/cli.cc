@@ -81,7 +81,7 @@ namespace {
 
 // The samples of `path` outside `exclude`, one chunk at a time to `keep`; then checks that each
 // excluded cell names a robot of the file and left something out. Returns the count left out
-// per cell. Throws ConfigError for a cell that matched nothing, DatasetError for a bad file.
+// per cell (a sample two cells match counts under both). Throws ConfigError for a cell that matched nothing, DatasetError for a bad file.
 std::map<ExcludedCell, uint64_t> FilterDataset(const std::string& path,
                                                const std::vector<ExcludedCell>& exclude,
                                                const std::function<void(dataset::Sample&&)>& keep) {
@@ -92,14 +92,13 @@ std::map<ExcludedCell, uint64_t> FilterDataset(const std::string& path,
   while (reader.NextChunk(&chunk)) {
     for (auto& s : chunk) {
       robots_seen.insert(s.robot);
-      const auto hit = std::find_if(exclude.begin(), exclude.end(), [&](const ExcludedCell& c) {
-        return c.Matches(s.robot, s.gait, s.slope_deg);
-      });
-      if (hit != exclude.end()) {
-        ++left_out[*hit];
-        continue;
-      }
-      keep(std::move(s));
+      bool excluded = false;  // a sample two cells match (stoch4:pace, stoch4:pace:uphill)
+      for (const ExcludedCell& c : exclude)  // is left out once and counted under each
+        if (c.Matches(s.robot, s.gait, s.slope_deg)) {
+          ++left_out[c];
+          excluded = true;
+        }
+      if (!excluded) keep(std::move(s));
     }
   }
   for (const ExcludedCell& cell : exclude) {

@@ -201,6 +201,13 @@ TEST_F(CliTest, DatasetCountsCellsAndCopiesWithoutATerrain) {
             0);
   EXPECT_TRUE(Logged("--exclude stoch4:pace:downhill: left out 50 samples"));
   EXPECT_TRUE(Logged("read 50 samples"));
+  // Overlapping cells: the uphill samples leave once, counted under both.
+  ASSERT_EQ(Train({"--data", data, "--exclude", "stoch4:pace:uphill,stoch4:pace:slope", "--out",
+                   model, "--train.steps", "2", "--train.batch", "16", "--arch.mlp_width", "16",
+                   "--arch.mlp_layers", "2"}),
+            0);
+  EXPECT_TRUE(Logged("--exclude stoch4:pace:uphill: left out 50 samples"));
+  EXPECT_TRUE(Logged("--exclude stoch4:pace:slope: left out 100 samples"));
 
   // Bad usage: refused with a message naming what is wrong, nothing written.
   ::testing::internal::CaptureStderr();
