@@ -216,9 +216,13 @@ int RunServerBench(const std::vector<std::string>& argv) {
                                       std::to_string(flags.stall_retries()));
   if (flags.threads() < 1 || flags.threads() > 64)
     return cli::UsageError(usage, "--threads must be in 1..64, got " + std::to_string(flags.threads()));
-  if (flags.shards() < 0 || flags.shards() > 64)
-    return cli::UsageError(usage, "--shards must be in 0..64 (0 = one per CPU), got " +
-                                      std::to_string(flags.shards()));
+  try {  // the server's own rule for scheduler.shards
+    proto::SchedulerConfig probe;
+    probe.set_shards(flags.shards());
+    server::ResolveShards(probe);
+  } catch (const ConfigError& e) {
+    return cli::UsageError(usage, std::string("--shards: ") + e.what());
+  }
   if (!(flags.late_shortening_stride() >= 1 && flags.late_shortening_stride() <= 60))
     return cli::UsageError(usage, "--late_shortening_stride must be in [1, 60], got " +
                                       std::to_string(flags.late_shortening_stride()));

@@ -1,7 +1,6 @@
 #include "models/cli.h"
 
 #include <algorithm>
-#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -19,14 +18,15 @@
 #include "proto/dataset_file.h"
 #include "proto/gait.h"
 #include "proto/logging.h"
+#include "proto/terrain.h"
 #include "proto/textproto.h"
 
 namespace morphd::models {
 
 namespace {
 
+// The terrains a cell may name: proto/terrain.h's three, and "slope" for uphill or downhill.
 constexpr const char* kTerrains[] = {"flat", "slope", "uphill", "downhill"};
-constexpr double kSlopeDeg = 5.0;  // the expert config's "slope" terrain starts here
 
 }  // namespace
 
@@ -71,10 +71,9 @@ bool ExcludedCell::Matches(const std::string& sample_robot, uint32_t sample_gait
                            float slope_deg) const {
   if (sample_robot != robot || sample_gait != gait) return false;
   if (terrain.empty()) return true;
-  if (terrain == "flat") return std::abs(slope_deg) < kSlopeDeg;
-  if (terrain == "slope") return std::abs(slope_deg) >= kSlopeDeg;
-  if (terrain == "uphill") return slope_deg >= kSlopeDeg;
-  return slope_deg <= -kSlopeDeg;  // downhill (ParseExclude admits no other)
+  const Terrain t = TerrainOf(slope_deg);
+  if (terrain == "slope") return t != Terrain::kFlat;
+  return terrain == TerrainName(t);
 }
 
 namespace {
@@ -216,10 +215,8 @@ int RunTrain(const std::vector<std::string>& args) {
 class CellCounts {
  public:
   void Add(const dataset::Sample& s) {
-    const char* terrain = s.slope_deg >= kSlopeDeg    ? "uphill"
-                          : s.slope_deg <= -kSlopeDeg ? "downhill"
-                                                      : "flat";
-    ++counts_[s.robot + "/" + std::string(GaitName(static_cast<Gait>(s.gait)))][terrain];
+    ++counts_[s.robot + "/" + std::string(GaitName(static_cast<Gait>(s.gait)))]
+             [TerrainName(TerrainOf(s.slope_deg))];
     ++total_;
   }
   uint64_t total() const { return total_; }

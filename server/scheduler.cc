@@ -504,10 +504,6 @@ void BatchScheduler::Loop() {
   beat_us_.store(0);
 }
 
-}  // namespace morphd::server
-
-namespace morphd::server {
-
 int ResolveShards(const proto::SchedulerConfig& config) {
   const int asked = config.shards();
   if (asked < 0 || asked > 64)

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "proto/terrain.h"
 #include "proto/textproto.h"
 
 namespace morphd::experts {
@@ -166,7 +167,7 @@ proto::ExpertGaitParams ResolveParams(const proto::ExpertConfig& config, const s
   proto::ExpertGaitParams p;
   MergeParams(config.defaults(), &p);
   MergeParams(GaitSection(config, gait), &p);
-  const bool sloped = std::abs(slope_deg) >= 5.0;
+  const bool sloped = TerrainOf(slope_deg) != Terrain::kFlat;
   for (const auto& o : config.overrides()) {
     if (!o.robot().empty() && o.robot() != robot) continue;
     if (!o.gait().empty() && o.gait() != GaitName(gait)) continue;

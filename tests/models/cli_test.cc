@@ -80,6 +80,15 @@ TEST_F(CliTest, TrainsFromDatasetFile) {
   std::filesystem::remove(model);
 }
 
+// `args` plus a training run of 2 steps on a tiny network, writing `model`.
+std::vector<std::string> Tiny(std::vector<std::string> args, const std::string& model) {
+  for (const char* a : {"--train.steps", "2", "--train.batch", "16", "--arch.mlp_width", "16",
+                        "--arch.mlp_layers", "2", "--out"})
+    args.push_back(a);
+  args.push_back(model);
+  return args;
+}
+
 // Samples of go1 trot, stoch4 trot and stoch4 pace (100 each) in one dataset file.
 void WriteTaggedDataset(const std::string& path) {
   std::filesystem::remove(path);
@@ -103,12 +112,7 @@ TEST_F(CliTest, ExcludeLeavesOutRobotGaitCells) {
   const std::string data = morphd::testing::TempPath("morphd_cli_exclude.dataset");
   const std::string model = morphd::testing::TempPath("morphd_cli_exclude.model");
   WriteTaggedDataset(data);
-  const std::vector<std::string> small = {"--out", model, "--train.steps", "2", "--train.batch",
-                                          "16", "--arch.mlp_width", "16", "--arch.mlp_layers", "2"};
-  auto with = [&](std::vector<std::string> a) {
-    a.insert(a.end(), small.begin(), small.end());
-    return a;
-  };
+  auto with = [&](std::vector<std::string> a) { return Tiny(std::move(a), model); };
   ASSERT_EQ(Train(with({"--data", data, "--exclude", "stoch4:trot"})), 0);
   EXPECT_TRUE(Logged("--exclude stoch4:trot: left out 100 samples"));
   EXPECT_TRUE(Logged("read 200 samples"));
@@ -195,17 +199,11 @@ TEST_F(CliTest, DatasetCountsCellsAndCopiesWithoutATerrain) {
 
   // train --exclude takes the same cells: the two sloped terrains leave the flat 50.
   const std::string model = morphd::testing::TempPath("morphd_cli_terrain.model");
-  ASSERT_EQ(Train({"--data", data, "--exclude", "stoch4:pace:uphill,stoch4:pace:downhill", "--out",
-                   model, "--train.steps", "2", "--train.batch", "16", "--arch.mlp_width", "16",
-                   "--arch.mlp_layers", "2"}),
-            0);
+  ASSERT_EQ(Train(Tiny({"--data", data, "--exclude", "stoch4:pace:uphill,stoch4:pace:downhill"}, model)), 0);
   EXPECT_TRUE(Logged("--exclude stoch4:pace:downhill: left out 50 samples"));
   EXPECT_TRUE(Logged("read 50 samples"));
   // Overlapping cells: the uphill samples leave once, counted under both.
-  ASSERT_EQ(Train({"--data", data, "--exclude", "stoch4:pace:uphill,stoch4:pace:slope", "--out",
-                   model, "--train.steps", "2", "--train.batch", "16", "--arch.mlp_width", "16",
-                   "--arch.mlp_layers", "2"}),
-            0);
+  ASSERT_EQ(Train(Tiny({"--data", data, "--exclude", "stoch4:pace:uphill,stoch4:pace:slope"}, model)), 0);
   EXPECT_TRUE(Logged("--exclude stoch4:pace:uphill: left out 50 samples"));
   EXPECT_TRUE(Logged("--exclude stoch4:pace:slope: left out 100 samples"));
 
