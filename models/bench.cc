@@ -147,6 +147,14 @@ int RunPolicyBench(const std::vector<std::string>& args) {
   const double t_ddim = TimePerCall(
       [&] { Sample(*policy, ws1, inputs[0], SampleOptions{SamplerKind::kDdim, 10, 0.f, ++seed}, out); },
       min_s, reps);
+  // BeginRow alone (normalisation, GRU, encoders, layer 0's condition part), 10 rows a call.
+  Workspace ws10(*policy, 10, 1);
+  const double t_begin = TimePerCall(
+      [&] {
+        for (int r = 0; r < 10; ++r)
+          BeginRow(*policy, ws10, r, inputs[r], SampleOptions{SamplerKind::kDdim, 10, 0.f, ++seed});
+      },
+      min_s, reps) / 10;
   const double t_ref = TimePerCall(
       [&] { SampleReference(*policy, inputs[0], SampleOptions{SamplerKind::kDdpm, K, 0.f, ++seed}, out); },
       min_s, reps);
@@ -166,14 +174,16 @@ int RunPolicyBench(const std::vector<std::string>& args) {
        ", \"speedup_vs_reference\": " + Num(t_ref / t_ours) + ", \"ratio_vs_eigen_products\": " +
        Num(t_gemv / t_ours) + ", \"ours_gflops\": " + Num(flops_action / t_ours / 1e9) +
        ", \"eigen_gflops\": " + Num(flops_action / t_gemv / 1e9) + ", \"ddim10_ms\": " +
-       Num(t_ddim * 1e3) + ", \"hidden_weights\": \"" +
+       Num(t_ddim * 1e3) + ", \"begin_row_us\": " + Num(t_begin * 1e6) +
+       ", \"begin_row_share_of_ddim10\": " + Num(t_begin / t_ddim) + ", \"hidden_weights\": \"" +
        (policy->hidden_weights() == HiddenWeights::kFp16 ? "fp16" : "fp32") +
        "\", \"fp32_hidden_ms\": " + Num(t_32 * 1e3) + ", \"fp32_hidden_ddim10_ms\": " +
        Num(t_32_ddim * 1e3) + "},\n";
   std::fprintf(stderr,
-               "B=1: ours %.3f ms (DDIM-10 %.3f; hidden layers fp32: %.3f, DDIM-10 %.3f), "
-               "reference %.3f ms, Eigen products %.3f ms\n",
-               t_ours * 1e3, t_ddim * 1e3, t_32 * 1e3, t_32_ddim * 1e3, t_ref * 1e3, t_gemv * 1e3);
+               "B=1: ours %.3f ms (DDIM-10 %.3f, of which BeginRow %.1f us; hidden layers fp32: "
+               "%.3f, DDIM-10 %.3f), reference %.3f ms, Eigen products %.3f ms\n",
+               t_ours * 1e3, t_ddim * 1e3, t_begin * 1e6, t_32 * 1e3, t_32_ddim * 1e3,
+               t_ref * 1e3, t_gemv * 1e3);
 
   // --- Batched throughput, one thread (and two at the largest batch).
   Workspace ws(*policy, max_b, 1);

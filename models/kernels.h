@@ -1,7 +1,7 @@
 // The compute kernels, one set per instruction set, chosen once at start-up.
 //
-// Inference: a dense layer over a block of rows with packed weights, and ELU, written with GCC
-// vector extensions. Training: the network's fused forward/backward (models/network.h, Eigen).
+// Inference: a dense layer over a block of rows with packed weights, ELU and the GRU gates,
+// written with GCC vector extensions. Training: the network's fused forward/backward (models/network.h, Eigen).
 // Each set is compiled in its own translation unit with its own ISA flags (kernels_generic.cc,
 // kernels_avx2.cc: -mavx2 -mfma, kernels_avx512.cc: -mavx512f/vl/bw/dq; models/CMakeLists.txt);
 // no other file of the program is compiled with those flags. The first call picks the best set
@@ -91,6 +91,11 @@ struct KernelSet {
                      bool elu);
   // ELU in place on n floats (the same approximation as dense's: |error| < 2e-7 abs).
   void (*elu_in_place)(float* x, int n);
+  // One GRU step's gates over H units (PyTorch order r, z, n): gi and gh are the input and
+  // hidden pre-activations (3H floats each, biases added), h (H floats) is updated in place:
+  // h = (1 - z) * tanh(gi_n + r * gh_n) + z * h with r, z = sigmoid(gi + gh). Sigmoid and
+  // tanh from the same exp as ELU: |error| < 1e-6 absolute against the libm formulas.
+  void (*gru_gates)(const float* gi, const float* gh, float* h, int H);
   // A new training network for the shape (caller owns it).
   TrainNet* (*new_train_net)(const NetShape& shape);
   // training: the products of one training step at batch n (per layer forward W X, backward
@@ -123,6 +128,9 @@ inline void DenseHalf(const float* X, int ldx, int rows, int in, const uint16_t*
   Active().dense_half(X, ldx, rows, in, Wh, outp, bias, add, ldadd, Y, ldy, elu);
 }
 inline void EluInPlace(float* x, int n) { Active().elu_in_place(x, n); }
+inline void GruGates(const float* gi, const float* gh, float* h, int H) {
+  Active().gru_gates(gi, gh, h, H);
+}
 inline int VectorWidth() { return Active().vector_floats; }
 inline const char* InstructionSet() { return Active().name; }
 

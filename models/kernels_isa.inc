@@ -88,6 +88,16 @@ inline vf ExpM1Neg(vf x) {
 
 inline vf Elu(vf x) { return x > Splat(0.f) ? x : ExpM1Neg(x); }
 
+// The logistic sigmoid from ExpM1Neg of -|x| (so never an overflow): e = exp(-|x|),
+// 1 / (1 + e) for x >= 0, e / (1 + e) below; |error| < 3e-7 absolute.
+inline vf Sigmoid(vf x) {
+  const vf ax = x < Splat(0.f) ? -x : x;
+  const vf e = ExpM1Neg(-ax) + 1.f;
+  const vf inv = Splat(1.f) / (e + 1.f);
+  return x < Splat(0.f) ? e * inv : inv;
+}
+inline vf Tanh(vf x) { return Sigmoid(x + x) * 2.f - 1.f; }
+
 // R rows x NP panels of the output.
 template <int R, int NP, typename T>
 inline void Tile(const float* __restrict X, int ldx, int in, const T* __restrict Wp,
@@ -182,6 +192,27 @@ constexpr auto kDenseHalf = &DenseHalf;
 constexpr void (*kDenseHalf)(const float*, int, int, int, const uint16_t*, int, const float*,
                              const float*, int, float*, int, bool) = nullptr;
 #endif
+
+// One GRU step's gates (PyTorch order r, z, n) over H units: gi, gh hold the input and hidden
+// pre-activations (3H each, biases included), h is updated in place.
+void GruGates(const float* gi, const float* gh, float* h, int H) {
+  int j = 0;
+  for (; j + kVW <= H; j += kVW) {
+    const vf r = Sigmoid(LoadU(gi + j) + LoadU(gh + j));
+    const vf u = Sigmoid(LoadU(gi + H + j) + LoadU(gh + H + j));
+    const vf n = Tanh(LoadU(gi + 2 * H + j) + r * LoadU(gh + 2 * H + j));
+    StoreU(h + j, (Splat(1.f) - u) * n + u * LoadU(h + j));
+  }
+  for (; j < H; ++j) {  // the same arithmetic, one lane at a time
+    float b[6][kVW] = {};
+    b[0][0] = gi[j], b[1][0] = gh[j], b[2][0] = gi[H + j], b[3][0] = gh[H + j];
+    b[4][0] = gi[2 * H + j], b[5][0] = gh[2 * H + j];
+    const vf r = Sigmoid(LoadU(b[0]) + LoadU(b[1]));
+    const vf u = Sigmoid(LoadU(b[2]) + LoadU(b[3]));
+    const vf n = Tanh(LoadU(b[4]) + r * LoadU(b[5]));
+    h[j] = ((1.f - u[0]) * n + u * Splat(h[j]))[0];
+  }
+}
 
 void EluInPlace(float* x, int n) {
   int i = 0;
@@ -291,7 +322,7 @@ constexpr const char* IsaFlags() {
 
 const KernelSet& Set() {
   static const KernelSet s{MORPHD_STR(MORPHD_ISA_NS), IsaFlags(), kVW, &Dense, kDenseHalf,
-                           &EluInPlace, &NewTrainNet, &NewProducts, &EigenSimd};
+                           &EluInPlace, &GruGates, &NewTrainNet, &NewProducts, &EigenSimd};
   return s;
 }
 

@@ -67,8 +67,6 @@ std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file
 
   // Layer 0 split: [x | temb | cond].
   const MapRowMat w0 = k.M(L.mlp_w[0]);
-  k.w0_cond = w0.middleCols(L.cond_col(), L.cond_dim);
-  k.b0 = k.V(L.mlp_b[0]);
   const int K = P.schedule_.steps();
   k.wp.resize(L.layers);
   k.bias.resize(L.layers);
@@ -108,6 +106,23 @@ std::shared_ptr<const Policy> Policy::FromModelFile(const proto::ModelFile& file
     std::memcpy(k.bias[l].data(), k.P(L.mlp_b[l]), sizeof(float) * out);
   }
   k.out_pad = kernels::PaddedOut(L.action_dim);
+  {  // BeginRow's encoders (kernels::Dense layout)
+    const int G = 3 * L.hidden;
+    const auto padded = [](const float* v, int n) {
+      Buffer b(kernels::PaddedOut(n));
+      std::memcpy(b.data(), v, sizeof(float) * n);
+      return b;
+    };
+    k.gru_ih = Buffer(kernels::PackedSize(G, L.step_dim));
+    kernels::PackWeights(k.P(L.gru_w_ih), G, L.step_dim, L.step_dim, k.gru_ih.data());
+    k.gru_hh = Buffer(kernels::PackedSize(G, L.hidden));
+    kernels::PackWeights(k.P(L.gru_w_hh), G, L.hidden, L.hidden, k.gru_hh.data());
+    k.gru_bih = padded(k.P(L.gru_b_ih), G);
+    k.gru_bhh = padded(k.P(L.gru_b_hh), G);
+    k.w0c = Buffer(kernels::PackedSize(L.width, L.cond_dim));
+    kernels::PackWeights(k.P(L.mlp_w[0]) + L.cond_col(), L.width, L.cond_dim, L.in0, k.w0c.data());
+    k.b0p = padded(k.P(L.mlp_b[0]), L.width);
+  }
   for (int t = 0; t < K; ++t) k.ddpm.push_back(MakeDdpmCoeffs(P.schedule_, t));
   // Meta: everything but the tensor data.
   P.meta_ = file;
@@ -248,22 +263,17 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
   for (float v : in.command) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
   const int gait_at = o;
   for (float v : in.gait) z[o] = (v - k.in_mean[o]) * k.in_inv_std[o], ++o;
-  // GRU over the history, oldest first.
+  // GRU over the history, oldest first: the input projections of every step in one Dense
+  // (the steps are its rows), then per step the hidden projection and the gates.
   const int H = L.hidden;
+  const int G3 = kernels::PaddedOut(3 * H);
   w.h.setZero();
-  const MapRowMat wih = k.M(L.gru_w_ih), whh = k.M(L.gru_w_hh);
-  const MapVec bih = k.V(L.gru_b_ih), bhh = k.V(L.gru_b_hh);
+  kernels::Dense(z, L.step_dim, L.hist_len, L.step_dim, k.gru_ih.data(), G3, k.gru_bih.data(),
+                 nullptr, 0, w.gi.data(), G3, false);
   for (int s = 0; s < L.hist_len; ++s) {
-    w.gi.noalias() = wih * Eigen::Map<const Vec>(z + s * L.step_dim, L.step_dim);
-    w.gi += bih;
-    w.gh.noalias() = whh * w.h;
-    w.gh += bhh;
-    for (int j = 0; j < H; ++j) {
-      const float r = Sigmoid(w.gi[j] + w.gh[j]);
-      const float u = Sigmoid(w.gi[H + j] + w.gh[H + j]);
-      const float n = std::tanh(w.gi[2 * H + j] + r * w.gh[2 * H + j]);
-      w.h[j] = (1.f - u) * n + u * w.h[j];
-    }
+    kernels::Dense(w.h.data(), H, 1, H, k.gru_hh.data(), G3, k.gru_bhh.data(), nullptr, 0,
+                   w.gh.data(), G3, false);
+    kernels::GruGates(w.gi.data() + static_cast<size_t>(s) * G3, w.gh.data(), w.h.data(), H);
   }
   // Condition features [f_hist, f_rob, f_gait, cmd].
   float* f = w.feat.data();
@@ -274,21 +284,21 @@ void BeginRow(const Policy& p, Workspace& ws, int row, const obs::PolicyInput& i
   for (int j = 0; j < L.profile_embed; ++j) {
     float acc = pb[j];
     for (int i = 0; i < L.profile_dim; ++i) acc += pw[j * L.profile_dim + i] * zp[i];
-    f[H + j] = EluScalar(acc);
+    f[H + j] = acc;
   }
   const float* gw = k.P(L.gait_w);
   const float* gb = k.P(L.gait_b);
   for (int j = 0; j < L.gait_embed; ++j) {
     float acc = gb[j];
     for (int i = 0; i < L.gait_dim; ++i) acc += gw[j * L.gait_dim + i] * z[gait_at + i];
-    f[H + L.profile_embed + j] = EluScalar(acc);
+    f[H + L.profile_embed + j] = acc;
   }
+  kernels::EluInPlace(f + H, L.profile_embed + L.gait_embed);  // both encoders' ELU
   for (int i = 0; i < L.command_dim; ++i)
     f[H + L.profile_embed + L.gait_embed + i] = z[cmd_at + i];
   // Condition part of layer 0, once per action.
-  Eigen::Map<Vec> c(w.cond.data() + static_cast<size_t>(row) * w.width, w.width);
-  c.noalias() = k.w0_cond * w.feat;
-  c += k.b0;
+  kernels::Dense(w.feat.data(), L.cond_dim, 1, L.cond_dim, k.w0c.data(), w.width, k.b0p.data(),
+                 nullptr, 0, w.cond.data() + static_cast<size_t>(row) * w.width, w.width, false);
   // Step schedule and x_K.
   int* ts = w.ts.data() + static_cast<size_t>(row) * K;
   w.pos[row] = 0;

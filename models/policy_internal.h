@@ -57,9 +57,6 @@ struct Policy::Packed {
   std::vector<float> params;  // flat, layout order (reference path and encoders)
   // Normalisation.
   std::vector<float> in_mean, in_inv_std, act_mean, act_std;
-  // First layer, condition part: width x cond_dim (row-major), and its bias.
-  RowMat w0_cond;
-  Vec b0;
   // Time table: K x width, row k = W0_t (W_t k/K + b_t) (diffusion only).
   RowMat time_table;
   // Packed weights: layer 0's x part (12 -> width), then layers 1..L-1.
@@ -70,6 +67,10 @@ struct Policy::Packed {
   bool half = false;
   std::vector<Buffer> wh;
   const uint16_t* Wh(int l) const { return reinterpret_cast<const uint16_t*>(wh[l].data()); }
+  // The condition encoders for BeginRow: the GRU's input and hidden weights (3H x step_dim,
+  // 3H x H) and layer 0's condition part (width x cond_dim) packed for kernels::Dense, with
+  // their biases padded to whole panels.
+  Buffer gru_ih, gru_hh, gru_bih, gru_bhh, w0c, b0p;
   int out_pad = 16;            // padded action width
   std::vector<DdpmCoeffs> ddpm;  // per timestep
 

@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "models/kernels.h"
+
 namespace morphd::models {
 
 Workspace::Workspace(const Policy& policy, int max_rows, int threads)
@@ -41,8 +43,8 @@ Workspace::Workspace(const Policy& policy, int max_rows, int threads)
   w.out = Buffer(R * w.out_pad);
   w.z_in.setZero(k.L.input_dim);
   w.h.setZero(w.hidden);
-  w.gi.setZero(3 * w.hidden);
-  w.gh.setZero(3 * w.hidden);
+  w.gi.setZero(static_cast<Eigen::Index>(k.L.hist_len) * kernels::PaddedOut(3 * w.hidden));
+  w.gh.setZero(kernels::PaddedOut(3 * w.hidden));
   w.feat.setZero(w.cond_dim);
   w.pool = std::make_unique<ChunkPool>(threads);
 }

@@ -47,7 +47,9 @@ struct Workspace::Impl {
   // BeginRow scratch (one row at a time).
   Vec z_in;          // input_dim: normalised [history, profile, command, gait]
   Vec h;             // H: GRU state, then f_hist
-  Vec gi, gh;        // 3H each: GRU input and hidden gate pre-activations (r, z, n)
+  Vec gi;            // hist_len x G3 (G3 = 3H padded to whole panels): every history step's
+                     // GRU input gate pre-activations (r, z, n), one Dense over the steps
+  Vec gh;            // G3: the hidden gate pre-activations of the current step
   Vec feat;          // C: condition features [f_hist, f_rob, f_gait, cmd]
 
   // Helper threads (threads - 1 of them) and the job of the current StepRows call: chunk i

@@ -48,17 +48,23 @@ TEST_F(KernelsTest, SelectionAndNames) {
   EXPECT_NE(std::find(names.begin(), names.end(), "generic"), names.end());
   for (const std::string& n : names) {
     const kernels::KernelSet* k = kernels::Find(n);
-    if (k) EXPECT_NE(std::find(supported.begin(), supported.end(), k), supported.end()) << n;
+    if (k) {
+      EXPECT_NE(std::find(supported.begin(), supported.end(), k), supported.end()) << n;
+    }
   }
-  if (kernels::Find("avx512")) EXPECT_STREQ(supported.front()->name, "avx512");
-  else if (kernels::Find("avx2")) EXPECT_STREQ(supported.front()->name, "avx2");
+  if (kernels::Find("avx512")) {
+    EXPECT_STREQ(supported.front()->name, "avx512");
+  } else if (kernels::Find("avx2")) {
+    EXPECT_STREQ(supported.front()->name, "avx2");
+  }
   for (const kernels::KernelSet* k : supported) EXPECT_GE(k->vector_floats, 4) << k->name;
 #if defined(__x86_64__)
   // On a CPU with AVX-512 a build with the x86 sets tests the avx512 one.
   if (std::find(names.begin(), names.end(), "avx512") != names.end() &&
       __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq"))
+      __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq")) {
     EXPECT_NE(kernels::Find("avx512"), nullptr);
+  }
 #endif
 }
 
@@ -109,6 +115,31 @@ TEST_F(KernelsTest, DenseAndEluEqualAcrossSets) {
     k->elu_in_place(got.data(), static_cast<int>(got.size()));
     for (size_t i = 0; i < got.size(); ++i)
       ASSERT_NEAR(got[i], want[i], 1e-6 * (1 + std::abs(want[i]))) << k->name << " " << e0[i];
+  }
+}
+
+// The GRU gates of every set against the libm formulas, at a width of whole vectors (64, the
+// default) and one with a tail (37), with pre-activations up to +-40 (no overflow in exp).
+TEST_F(KernelsTest, GruGatesMatchTheLibmFormulasInEverySet) {
+  Rng rng(11);
+  for (int H : {64, 37}) {
+    for (double scale : {2.0, 40.0}) {
+      const std::vector<float> gi = RandomVec(3 * H, rng, scale), gh = RandomVec(3 * H, rng, scale);
+      const std::vector<float> h0 = RandomVec(H, rng, 1.0);
+      std::vector<float> want = h0;
+      for (int j = 0; j < H; ++j) {
+        const float r = 1.f / (1.f + std::exp(-(gi[j] + gh[j])));
+        const float u = 1.f / (1.f + std::exp(-(gi[H + j] + gh[H + j])));
+        const float n = std::tanh(gi[2 * H + j] + r * gh[2 * H + j]);
+        want[j] = (1.f - u) * n + u * h0[j];
+      }
+      for (const kernels::KernelSet* k : kernels::Supported()) {
+        std::vector<float> got = h0;
+        k->gru_gates(gi.data(), gh.data(), got.data(), H);
+        for (int j = 0; j < H; ++j)
+          ASSERT_NEAR(got[j], want[j], 1e-6) << k->name << " H " << H << " unit " << j;
+      }
+    }
   }
 }
 
