@@ -58,3 +58,7 @@ endif()
 add_test(NAME app.bench_server_names_a_bad_flag COMMAND morphd bench server --min_requests -5)
 set_tests_properties(app.bench_server_names_a_bad_flag PROPERTIES
                      PASS_REGULAR_EXPRESSION "--min_requests must be in \\[0, 1000000\\], got -5")
+# ... and a --shards outside the server's own range (server::ResolveShards).
+add_test(NAME app.bench_server_refuses_too_many_shards COMMAND morphd bench server --shards 65)
+set_tests_properties(app.bench_server_refuses_too_many_shards PROPERTIES
+                     PASS_REGULAR_EXPRESSION "--shards: scheduler.shards must be in 0..64 \\(0 = one per CPU\\), got 65")
