@@ -521,6 +521,7 @@ Scheduler::Scheduler(const proto::SchedulerConfig& config,
                      ReplySink* sink)
     : metrics_(metrics) {
   const int n = ResolveShards(config);
+  sessions_on_ = std::make_shared<ShardLease::Counts>(static_cast<size_t>(n));
   shards_.reserve(n);
   for (int i = 0; i < n; ++i)
     shards_.push_back(std::make_unique<BatchScheduler>(config, policy, metrics, sink));
@@ -555,8 +556,18 @@ void Scheduler::Start() {
   for (auto& s : shards_) s->Start();
 }
 
-int Scheduler::AssignShard() const {
-  return static_cast<int>(next_shard_.fetch_add(1, std::memory_order_relaxed) % shards_.size());
+std::shared_ptr<const ShardLease> Scheduler::AssignShard() const {
+  std::lock_guard<std::mutex> lock(assign_mu_);
+  size_t best = 0;
+  for (size_t i = 1; i < sessions_on_->size(); ++i)
+    if ((*sessions_on_)[i].load(std::memory_order_relaxed) <
+        (*sessions_on_)[best].load(std::memory_order_relaxed))
+      best = i;
+  return std::make_shared<const ShardLease>(sessions_on_, static_cast<int>(best));
+}
+
+int Scheduler::sessions_on(int shard) const {
+  return (*sessions_on_)[static_cast<size_t>(shard)].load(std::memory_order_relaxed);
 }
 
 bool Scheduler::Submit(Request& r) {

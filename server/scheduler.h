@@ -1,7 +1,7 @@
 // The scheduler. A BatchScheduler is one shard: the one owner of its batch (a models::Workspace)
 // and its thread. Scheduler (at the end) is what the server holds: scheduler.shards of them,
-// each robot's requests going to the shard its session was given at set-up (round robin), so
-// that the batching uses one core per shard. Within a shard: continuous batching per
+// each robot's requests going to the shard its session was given at set-up (the one with the
+// fewest live sessions), so that the batching uses one core per shard. Within a shard: continuous batching per
 // denoising step: every iteration advances all in-flight rows together in one StepRows call,
 // each row with its own robot's conditioning and its own step index; requests waiting in the
 // queue join at the next iteration; finished rows are answered at once.
@@ -201,7 +201,8 @@ class BatchScheduler {
 
 // The server's scheduler: `shards` BatchSchedulers (SchedulerConfig.shards; 0 = one per CPU
 // the process may use), each with its own thread, workspace of max_batch rows and queue of
-// queue_limit, serving the sessions AssignShard gave it (round robin at session set-up). The
+// queue_limit, serving the sessions AssignShard gave it (the shard with the fewest sessions at
+// set-up). The
 // shards share nothing but the policy and the metrics, so capacity grows with cores; each
 // shard keeps the single-shard deadline rule above over its own rows. Same interface as one
 // shard: accessors sum (in_flight, queued, decisions) or take the oldest (last_beat_us); a
@@ -218,8 +219,11 @@ class Scheduler {
 
   void SetReloadCallback(std::function<void(const std::string&)> cb);
   void Start();
-  // The shard a new session's requests go to (round robin); store it in Session::shard.
-  int AssignShard() const;
+  // The shard a new session's requests go to: the one with the fewest live sessions (the
+  // lowest index on a tie), so that shards whose robots left fill up first. The lease counts
+  // the session there while it lives; give it to Session::PlaceOn.
+  std::shared_ptr<const ShardLease> AssignShard() const;
+  int sessions_on(int shard) const;  // live sessions holding a lease on that shard
   // To the shard of r.session (shard index modulo shards()).
   bool Submit(Request& r);
   void Reload(std::shared_ptr<const models::Policy> policy);
@@ -242,7 +246,8 @@ class Scheduler {
   std::function<void(const std::string&)> on_reload_;
   std::mutex reload_mu_;
   std::vector<std::pair<std::string, int>> swapped_;  // identity, shards swapped to it
-  mutable std::atomic<uint32_t> next_shard_{0};
+  std::shared_ptr<ShardLease::Counts> sessions_on_;  // per shard, moved by the leases
+  mutable std::mutex assign_mu_;  // one choice at a time (two set-ups never pick the same low)
 };
 
 // What scheduler.shards resolves to: itself when >= 1, else the CPUs this process may run on

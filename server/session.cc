@@ -2,6 +2,15 @@
 
 namespace morphd::server {
 
+ShardLease::ShardLease(std::shared_ptr<Counts> counts, int shard)
+    : counts_(std::move(counts)), shard_(shard) {
+  (*counts_)[static_cast<size_t>(shard_)].fetch_add(1, std::memory_order_relaxed);
+}
+
+ShardLease::~ShardLease() {
+  (*counts_)[static_cast<size_t>(shard_)].fetch_sub(1, std::memory_order_relaxed);
+}
+
 SequenceCheck ReplayWindow::Check(uint64_t seq) {
   if (seq == 0) return SequenceCheck::kMissing;
   if (seq > highest_) {

@@ -40,6 +40,24 @@ class ReplayWindow {
   uint64_t seen_ = 0;  // bit i: highest_ - i was accepted
 };
 
+// A session's place on a scheduler shard (Scheduler::AssignShard): while it lives, its shard
+// counts one more session, so that a new session goes to the shard with the fewest. Held by
+// the Session, so the count drops when the last reference to the session is gone (its table
+// entry and the requests of it still in flight), whichever way it ended.
+class ShardLease {
+ public:
+  using Counts = std::vector<std::atomic<int>>;
+  ShardLease(std::shared_ptr<Counts> counts, int shard);
+  ~ShardLease();
+  ShardLease(const ShardLease&) = delete;
+  ShardLease& operator=(const ShardLease&) = delete;
+  int shard() const { return shard_; }
+
+ private:
+  std::shared_ptr<Counts> counts_;  // shared with the scheduler, which may go first
+  int shard_;
+};
+
 struct Session {
   uint64_t id = 0;
   wire::SessionKey key{};
@@ -49,6 +67,11 @@ struct Session {
   std::string robot_name;
   double deadline_ms = 0;  // granted
   int shard = 0;           // the scheduler shard its requests go to (Scheduler::AssignShard)
+  std::shared_ptr<const ShardLease> shard_lease;  // counts it on that shard while it lives
+  void PlaceOn(std::shared_ptr<const ShardLease> lease) {
+    shard = lease->shard();
+    shard_lease = std::move(lease);
+  }
   // True when the robot asked for less than the server's deadline: its misses are its own
   // and never move the server state that every robot is told (Server::WatchLoad).
   bool own_deadline = false;

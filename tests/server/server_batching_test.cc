@@ -112,6 +112,38 @@ TEST_F(ServerTest, TwoShardsSplitTheRobotsAndGiveTheSameActions) {
   EXPECT_EQ(server_->metrics().queued.load(), 0);
 }
 
+TEST_F(ServerTest, NewSessionsFillTheShardWhoseRobotsLeft) {
+  // Four robots are dealt 0, 1, 0, 1 (the fewest live sessions, the lowest shard on a tie);
+  // when the two on shard 0 leave, the next two both go to shard 0 (round robin would have
+  // put one of them on shard 1, leaving 1 against 3), and each is served there.
+  auto cfg = TestConfig();
+  cfg.mutable_scheduler()->set_shards(2);
+  StartServer(cfg);
+  Scheduler& sch = server_->scheduler();
+  std::vector<std::unique_ptr<TestClient>> clients;
+  for (int i = 0; i < 4; ++i) clients.push_back(Connect(testing::Go1Profile()));
+  EXPECT_EQ(sch.sessions_on(0), 2);
+  EXPECT_EQ(sch.sessions_on(1), 2);
+  clients[0].reset();  // shard 0's robots close their connections
+  clients[2].reset();
+  for (int i = 0; i < 300 && sch.sessions_on(0) != 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(sch.sessions_on(0), 0) << "the leases of the closed sessions were not given back";
+  EXPECT_EQ(sch.sessions_on(1), 2);
+  clients[0] = Connect(testing::Go1Profile());
+  clients[2] = Connect(testing::Go1Profile());
+  EXPECT_EQ(sch.sessions_on(0), 2);
+  EXPECT_EQ(sch.sessions_on(1), 2);
+  const uint64_t on0 = sch.shard(0).rows_answered(), on1 = sch.shard(1).rows_answered();
+  for (int i : {0, 2}) {
+    clients[i]->SendObservation(RandomObservation(1, 31 + i));
+    auto a = clients[i]->ReadAction();
+    ASSERT_TRUE(a && a->status() == proto::ACTION_OK) << (a ? a->DebugString() : "no reply");
+  }
+  EXPECT_EQ(sch.shard(0).rows_answered(), on0 + 2);
+  EXPECT_EQ(sch.shard(1).rows_answered(), on1);
+}
+
 TEST_F(ServerTest, HotReloadWithTwoShardsTellsTheRobotsOnce) {
   // Both shards swap; the robots get one notice, the metrics count one reload, and the
   // sessions of either shard are then served by the new model.
