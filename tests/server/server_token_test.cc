@@ -130,7 +130,8 @@ TEST_F(FleetTokenTest, ExpiredTokensAndTokensOfAnotherModelAreRefusedSayingWhy) 
   TokenClaims claims;
   claims.session_id = 0x5eed;
   claims.expires_unix_s = UnixSeconds() - 5;
-  claims.deadline_ms = 8;
+  claims.deadline_ms = 2000;  // the fixture's server deadline: the renewed token's reply below
+                              // is ACTION_OK under a sanitizer too (8 ms degraded it there)
   claims.profile = testing::Go1Profile();
   claims.model_identity = policies_[1]->identity();
   wire::SessionKey key{};
