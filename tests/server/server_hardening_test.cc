@@ -3,6 +3,10 @@
 // only to open sessions.
 #include "tests/server/server_fixture.h"
 
+#include <algorithm>
+
+#include "tests/support/time_scale.h"
+
 namespace morphd::server {
 namespace {
 
@@ -73,7 +77,9 @@ TEST_F(ServerTest, DescriptorExhaustionBacksOffQuietlyAndRecovers) {
   EXPECT_LE(lines, 2) << "accept errors are logged at a limited rate";
   EXPECT_GE(errors, 1u);
   EXPECT_LE(errors, 40u) << "the accept loop backs off";
-  EXPECT_LT(cpu, 0.25);
+  // Serving the robot is most of it, and a sanitizer multiplies that: the bound scales with
+  // MORPHD_TEST_TIME_SCALE up to 0.9 of a core (an accept loop that spins takes a whole one).
+  EXPECT_LT(cpu, std::min(0.9, 0.25 * testing::TimeScale()));
   // Once descriptors are free again the waiting robots are accepted (within the 1 s back-off).
   for (int i = 0; i < 300 && server_->metrics().pending_connections.load() < 3; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
