@@ -1,10 +1,10 @@
 // The scheduler. A BatchScheduler is one shard: the one owner of its batch (a models::Workspace)
 // and its thread. Scheduler (at the end) is what the server holds: scheduler.shards of them,
 // each robot's requests going to the shard its session was given at set-up (the one with the
-// fewest live sessions), so that the batching uses one core per shard. Within a shard: continuous batching per
-// denoising step: every iteration advances all in-flight rows together in one StepRows call,
-// each row with its own robot's conditioning and its own step index; requests waiting in the
-// queue join at the next iteration; finished rows are answered at once.
+// fewest live sessions), so that the batching uses one core per shard. Within a shard:
+// continuous batching per denoising step: every iteration advances all in-flight rows together
+// in one StepRows call, each row with its own robot's conditioning and its own step index;
+// requests waiting in the queue join at the next iteration; finished rows are answered at once.
 //
 // Deadlines (the rule: server/scheduler_rule.h, in words in server/README.md): at each step
 // boundary the scheduler predicts each row's finish time from the measured per-iteration cost
@@ -202,11 +202,11 @@ class BatchScheduler {
 // The server's scheduler: `shards` BatchSchedulers (SchedulerConfig.shards; 0 = one per CPU
 // the process may use), each with its own thread, workspace of max_batch rows and queue of
 // queue_limit, serving the sessions AssignShard gave it (the shard with the fewest sessions at
-// set-up). The
-// shards share nothing but the policy and the metrics, so capacity grows with cores; each
-// shard keeps the single-shard deadline rule above over its own rows. Same interface as one
-// shard: accessors sum (in_flight, queued, decisions) or take the oldest (last_beat_us); a
-// reload goes to every shard and the callback runs once, when the last shard has swapped.
+// set-up). The shards share nothing but the policy and the metrics, so capacity grows with
+// cores; each shard keeps the single-shard deadline rule above over its own rows. Same
+// interface as one shard: accessors sum (in_flight, queued, decisions) or take the oldest
+// (last_beat_us); a reload goes to every shard and the callback runs once, when the last shard
+// has swapped.
 // Thread-safety and errors as BatchScheduler.
 class Scheduler {
  public:
