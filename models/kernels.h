@@ -1,7 +1,8 @@
 // The compute kernels, one set per instruction set, chosen once at start-up.
 //
 // Inference: a dense layer over a block of rows with packed weights, ELU and the GRU gates,
-// written with GCC vector extensions. Training: the network's fused forward/backward (models/network.h, Eigen).
+// written with GCC vector extensions. Training: the network's fused forward/backward
+// (models/network.h, Eigen).
 // Each set is compiled in its own translation unit with its own ISA flags (kernels_generic.cc,
 // kernels_avx2.cc: -mavx2 -mfma, kernels_avx512.cc: -mavx512f/vl/bw/dq; models/CMakeLists.txt);
 // no other file of the program is compiled with those flags. The first call picks the best set
