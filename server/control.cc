@@ -293,7 +293,7 @@ void ControlConnection::OnHello(const proto::Hello& h) {
   s->robot_name = h.robot_name().substr(0, 64);
   s->deadline_ms = asked > 0 ? std::min(asked, deadline) : deadline;
   s->own_deadline = s->deadline_ms < deadline;
-  s->PlaceOn(core_->scheduler->AssignShard());
+  s->shard_lease = core_->scheduler->AssignShard();
   std::string token;
   if (core_->fleet_secret) {  // the key derived from the token, so that any replica has it
     TokenClaims c;

@@ -67,7 +67,7 @@ std::shared_ptr<Session> FromToken(std::span<const uint8_t> d, uint64_t id, cons
   s->deadline_ms = c.deadline_ms;
   s->own_deadline = c.own_deadline;
   s->from_token = true;
-  s->PlaceOn(t.scheduler->AssignShard());
+  s->shard_lease = t.scheduler->AssignShard();
   s->expires_unix_s = c.expires_unix_s;
   s->model_identity = c.model_identity;
   req->session = s;

@@ -571,7 +571,7 @@ int Scheduler::sessions_on(int shard) const {
 }
 
 bool Scheduler::Submit(Request& r) {
-  const size_t i = r.session ? static_cast<size_t>(r.session->shard) % shards_.size() : 0;
+  const size_t i = r.session ? static_cast<size_t>(r.session->shard()) % shards_.size() : 0;
   return shards_[i]->Submit(r);
 }
 

@@ -221,7 +221,7 @@ class Scheduler {
   void Start();
   // The shard a new session's requests go to: the one with the fewest live sessions (the
   // lowest index on a tie), so that shards whose robots left fill up first. The lease counts
-  // the session there while it lives; give it to Session::PlaceOn.
+  // the session there while it lives; store it in Session::shard_lease.
   std::shared_ptr<const ShardLease> AssignShard() const;
   int sessions_on(int shard) const;  // live sessions holding a lease on that shard
   // To the shard of r.session (shard index modulo shards()).

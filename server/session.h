@@ -66,12 +66,9 @@ struct Session {
   std::string client_name;
   std::string robot_name;
   double deadline_ms = 0;  // granted
-  int shard = 0;           // the scheduler shard its requests go to (Scheduler::AssignShard)
-  std::shared_ptr<const ShardLease> shard_lease;  // counts it on that shard while it lives
-  void PlaceOn(std::shared_ptr<const ShardLease> lease) {
-    shard = lease->shard();
-    shard_lease = std::move(lease);
-  }
+  // Its place on a scheduler shard (Scheduler::AssignShard), counted there while it lives.
+  std::shared_ptr<const ShardLease> shard_lease;
+  int shard() const { return shard_lease ? shard_lease->shard() : 0; }  // where its requests go
   // True when the robot asked for less than the server's deadline: its misses are its own
   // and never move the server state that every robot is told (Server::WatchLoad).
   bool own_deadline = false;
